@@ -1,0 +1,76 @@
+"""hybrid-oc: event-triggered multiagent networks with orchestrated couplings.
+
+Simulate the closed loop of Yildirim, Yucelen and Sargolzaei, *Orchestrated Couplings*,
+as a hybrid automaton (see ``hybrid_oc.automaton`` for the state layout, flow and jump
+maps), with three engines sharing one coupling-law implementation.
+
+>>> import hybrid_oc as hoc
+>>> arc = hoc.simulate("ex1-petc-0.2-3", horizon=1.0)
+>>> arc.success
+True
+"""
+
+from hybrid_oc.automaton import HybridAutomaton
+from hybrid_oc.command import (
+    CallableCommand,
+    Command,
+    Constant,
+    FilteredSquareWave,
+    Sinusoid,
+    SmoothStep,
+)
+from hybrid_oc.coupling import (
+    CouplingLaw,
+    DiscreteState,
+    EdgeRoles,
+    OrchestratedCoupling,
+    StaticCoupling,
+    apply_broadcasts,
+)
+from hybrid_oc.engines.continuous import ContinuousOptions, simulate_continuous
+from hybrid_oc.engines.sampled import SampledOptions, simulate_sampled
+from hybrid_oc.errors import ConfigError, HybridOCError, ScenarioError, SimulationError
+from hybrid_oc.metrics import Metrics
+from hybrid_oc.network import Network
+from hybrid_oc.result import EventTable, HybridArc, TerminationCause
+from hybrid_oc.scenarios import SCENARIOS, TABLE1, TABLE2, Scenario, get_scenario, load_scenario
+from hybrid_oc.simulate import simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "SCENARIOS",
+    "TABLE1",
+    "TABLE2",
+    "CallableCommand",
+    "Command",
+    "ConfigError",
+    "Constant",
+    "ContinuousOptions",
+    "CouplingLaw",
+    "DiscreteState",
+    "EdgeRoles",
+    "EventTable",
+    "FilteredSquareWave",
+    "HybridArc",
+    "HybridAutomaton",
+    "HybridOCError",
+    "Metrics",
+    "Network",
+    "OrchestratedCoupling",
+    "SampledOptions",
+    "Scenario",
+    "ScenarioError",
+    "SimulationError",
+    "Sinusoid",
+    "SmoothStep",
+    "StaticCoupling",
+    "TerminationCause",
+    "__version__",
+    "apply_broadcasts",
+    "get_scenario",
+    "load_scenario",
+    "simulate",
+    "simulate_continuous",
+    "simulate_sampled",
+]

@@ -1,0 +1,49 @@
+"""Engines: each turns a :class:`~hybrid_oc.automaton.HybridAutomaton` into a hybrid arc.
+
+* ``continuous``: ``scipy.integrate`` Runge-Kutta steppers with exact event location;
+* ``sampled``: the paper's 1 kHz digital implementation (forward Euler, sampled guards);
+* ``exact``: closed form between broadcasts and a priority queue of next crossings.
+
+All engines share the automaton's flow map and the coupling law's jump map.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import fields
+from typing import Any
+
+from hybrid_oc.errors import ConfigError
+
+__all__ = ["ENGINE_REGISTRY", "engine_options", "get_engine"]
+
+#: name -> (module, simulate function, options class)
+ENGINE_REGISTRY: dict[str, tuple[str, str, str]] = {
+    "continuous": ("hybrid_oc.engines.continuous", "simulate_continuous", "ContinuousOptions"),
+    "sampled": ("hybrid_oc.engines.sampled", "simulate_sampled", "SampledOptions"),
+    "exact": ("hybrid_oc.engines.exact", "simulate_exact", "ExactOptions"),
+}
+
+
+def get_engine(name: str) -> tuple[Any, type]:
+    """``(simulate_function, options_class)`` of the engine called ``name``."""
+    if name not in ENGINE_REGISTRY:
+        raise ConfigError(f"`engine` must be one of {sorted(ENGINE_REGISTRY)} (got {name!r}).")
+    mod, fn, opt = ENGINE_REGISTRY[name]
+    try:
+        module = importlib.import_module(mod)
+    except ModuleNotFoundError as exc:  # pragma: no cover - exact engine not installed
+        raise ConfigError(f"engine {name!r} is not available: {exc}") from None
+    return getattr(module, fn), getattr(module, opt)
+
+
+def engine_options(name: str, options: dict[str, Any]) -> Any:
+    """Validated options object of engine ``name`` from a dict; unknown keys are errors."""
+    _, cls = get_engine(name)
+    allowed = {f.name for f in fields(cls)}
+    unknown = set(options) - allowed
+    if unknown:
+        raise ConfigError(
+            f"unknown option(s) {sorted(unknown)} for engine {name!r}; allowed: {sorted(allowed)}."
+        )
+    return cls(**options)

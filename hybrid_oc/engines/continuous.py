@@ -1,0 +1,358 @@
+"""Continuous-time engine: ``solve_ivp``'s Runge-Kutta steppers with exact event location.
+
+The loop drives an :class:`scipy.integrate.OdeSolver` (``DOP853`` by default, the solver
+class that ``solve_ivp`` uses) step by step, because ``solve_ivp``'s own event handling
+misses double crossings inside a step, loses the second of two events in one step when
+one is terminal, and re-fires events that are zero at ``t0`` (NUMERICS.md). Instead:
+
+* **one vectorised guard**: after each accepted step the dense output of the ``x`` rows
+  is sampled at ``n_sub`` interior points plus the step end, and every node's guard
+  ``g_i = |x_i - xs_i| - delta`` (``outer_event_rule``) is tested at once. A node whose
+  guard crosses zero between two samples is located by ``brentq`` on its own row of the
+  dense output (a continuous function with a sign change: STYLE.md rule 2). A crossing
+  and return within less than ``h / (n_sub + 1)`` is the one thing this cannot see;
+  ``max_step`` bounds ``h``;
+* **simultaneous events**: every node whose root lies within ``tie_tol`` seconds of the
+  earliest root, or whose guard at that instant is within ``guard_tol`` of zero, jumps
+  in the same jump, in ascending node order;
+* **restart** on the post-jump state (the continuous state is unchanged by a jump; the
+  right-hand side is not), reusing the last step size as ``first_step``; the node just
+  reset has ``g_i = -delta`` and cannot re-trigger;
+* **breakpoints**: the command's switching times end a flow segment (``t_bound``);
+* **budget**: ``max_events`` and a Zeno test (``zeno_jumps`` jumps within ``zeno_window``
+  seconds) end the run with a :class:`~hybrid_oc.result.TerminationCause`.
+
+The integrals behind the exact metrics (``int (xs_i - c)^2``, ``int |u|^2``) are carried
+as ``n + 1`` quadrature states, so they are as accurate as the integration itself.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy.integrate import DOP853, RK23, RK45
+from scipy.optimize import brentq
+
+from hybrid_oc.automaton import HybridAutomaton
+from hybrid_oc.errors import ConfigError
+from hybrid_oc.result import EventTable, HybridArc, StepTrajectory, TerminationCause
+
+__all__ = ["ContinuousOptions", "simulate_continuous"]
+
+_METHODS = {"DOP853": DOP853, "RK45": RK45, "RK23": RK23}
+
+
+@dataclass(frozen=True)
+class ContinuousOptions:
+    """Options of the continuous engine (all keyword, validated).
+
+    Parameters
+    ----------
+    method : {"DOP853", "RK45", "RK23"}
+        Runge-Kutta stepper of ``scipy.integrate``.
+    rtol, atol : float
+        Integrator tolerances. The defaults give event times within about 1e-9 s of
+        the closed form on the paper's examples (tests/test_event_times.py).
+    max_step : float
+        Upper bound on a step (``inf``: the solver's choice).
+    n_sub : int
+        Interior guard samples per step (double-crossing protection).
+    tie_tol : float
+        Roots within this many seconds of the earliest are one simultaneous jump.
+    guard_tol : float
+        A node with ``g_i >= -guard_tol`` at a jump instant jumps too.
+    root_xtol : float
+        Absolute tolerance of ``brentq`` on event times.
+    max_events : int
+        Event budget; the run stops with ``EVENT_BUDGET_EXHAUSTED`` past it.
+    zeno_jumps, zeno_window : int, float
+        ``zeno_jumps`` consecutive jumps within ``zeno_window`` seconds stop the run with
+        ``ZENO_SUSPECTED``.
+    store : bool
+        Keep the per-step interpolants (dense evaluation, plots, grid metrics).
+    """
+
+    method: str = "DOP853"
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    max_step: float = math.inf
+    n_sub: int = 8
+    tie_tol: float = 1e-10
+    guard_tol: float = 1e-12
+    root_xtol: float = 1e-14
+    max_events: int = 1_000_000
+    zeno_jumps: int = 200
+    zeno_window: float = 1e-9
+    store: bool = True
+
+    def __post_init__(self) -> None:
+        if self.method not in _METHODS:
+            raise ConfigError(f"`method` must be one of {sorted(_METHODS)} (got {self.method!r}).")
+        for name in ("rtol", "atol", "max_step", "tie_tol", "root_xtol", "zeno_window"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or math.isnan(v) or v <= 0:
+                raise ConfigError(f"`{name}` must be > 0 (got {v!r}).")
+        if not isinstance(self.guard_tol, int | float) or not (self.guard_tol >= 0):
+            raise ConfigError(f"`guard_tol` must be >= 0 (got {self.guard_tol!r}).")
+        for name in ("n_sub", "max_events", "zeno_jumps"):
+            v = getattr(self, name)
+            lo = 0 if name == "n_sub" else 1
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ConfigError(f"`{name}` must be an integer >= {lo} (got {v!r}).")
+
+
+def _row_interp(dense: Any, i: int) -> Callable[[float], float]:
+    """Scalar function ``t -> y_i(t)`` of one row of a step interpolant."""
+    if hasattr(dense, "F"):  # DOP853
+        F = dense.F[:, i]
+        y0, t0, h = dense.y_old[i], dense.t_old, dense.h
+
+        def f(t: float) -> float:
+            x = (t - t0) / h
+            y = 0.0
+            for k, fk in enumerate(F[::-1]):
+                y += fk
+                y *= x if k % 2 == 0 else 1 - x
+            return y + y0
+
+        return f
+    Q = dense.Q[i]
+    y0, t0, h = dense.y_old[i], dense.t_old, dense.h
+
+    def g(t: float) -> float:
+        x = (t - t0) / h
+        return y0 + h * float(np.polyval(np.append(Q[::-1], 0.0), x))
+
+    return g
+
+
+def _rows_at(dense: Any, n: int, ts: np.ndarray) -> np.ndarray:
+    """``x`` rows (first ``n``) of a step interpolant at times ``ts``: shape (len(ts), n)."""
+    x = (ts - dense.t_old) / dense.h
+    if hasattr(dense, "F"):
+        F = dense.F[:, :n]
+        y = np.zeros((ts.size, n))
+        xx = x[:, None]
+        for k, fk in enumerate(F[::-1]):
+            y += fk
+            y *= xx if k % 2 == 0 else 1 - xx
+        return y + dense.y_old[:n]
+    Q = dense.Q[:n]
+    p = np.cumprod(np.tile(x, (Q.shape[1], 1)), axis=0)
+    return (dense.h * (Q @ p)).T + dense.y_old[:n]
+
+
+def simulate_continuous(
+    automaton: HybridAutomaton,
+    x0: Any,
+    horizon: float,
+    *,
+    options: ContinuousOptions | None = None,
+    progress: Callable[[float, int], None] | None = None,
+) -> HybridArc:
+    """Simulate the closed loop on ``[0, horizon]`` with exact event location.
+
+    Parameters
+    ----------
+    automaton : HybridAutomaton
+        The closed loop.
+    x0 : array_like, shape (n,)
+        Initial node states (``xs(0) = x0``, not an event).
+    horizon : float
+        End time ``T``.
+    options : ContinuousOptions, optional
+        Tolerances and budgets.
+    progress : callable, optional
+        Called as ``progress(t, events_so_far)`` after each jump and segment.
+
+    Returns
+    -------
+    HybridArc
+    """
+    opts = options or ContinuousOptions()
+    T = float(horizon)
+    if not (math.isfinite(T) and T > 0):
+        raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
+    aut = automaton
+    net = aut.network
+    n, S = net.n, aut.size
+    y0, disc = aut.initial_state(x0)
+    delta = aut.delta
+    src, dst, kvec = net.src, net.dst, net.k
+    law = aut.law
+    roles = aut.roles
+    cmd = aut.command
+    nm = n + net.m
+    dynamic = law.dynamic
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        a_state = y[n:nm]
+        a = roles.effective(a_state) if (roles.mirror.size or roles.maxrule.size) else a_state
+        c = float(cmd.value(t))
+        deg = np.bincount(src, weights=a, minlength=n)
+        u = -(np.bincount(src, weights=a * rel, minlength=n) + kvec * deg * (xs - c))
+        dy = np.empty_like(y)
+        dy[:n] = u
+        if dynamic:
+            th = y[nm : nm + net.m]
+            ga = y[nm + net.m : S]
+            rho = np.where(act_e, ga * law.a_max, law.a_min)
+            dy[n:nm] = dyn * (-law.zeta1 * (a_state - th))
+            dy[nm : nm + net.m] = dyn * (-law.zeta2 * (th - rho))
+            dy[nm + net.m : S] = dyn * (-law.psi * (ga - target))
+        else:
+            dy[n:S] = 0.0
+        dy[S : S + n] = (xs - c) ** 2
+        dy[S + n] = float(u @ u)
+        return dy
+
+    def set_discrete() -> None:
+        nonlocal xs, rel, act_e, target
+        xs = disc.xs.copy()
+        rel = xs[src] - xs[dst]
+        if dynamic:
+            act_e = disc.active[src]
+            target = np.where(disc.low, law.gamma_low, law.gamma_high)
+
+    xs = rel = act_e = target = None
+    dyn = roles.dynamic.astype(float)
+    set_discrete()
+
+    y = np.concatenate([y0, np.zeros(n + 1)])
+    t = 0.0
+    breakpoints = np.append(cmd.switching_times(0.0, T), T)
+    traj = StepTrajectory(S)
+    ev_t: list[float] = []
+    ev_i: list[int] = []
+    ev_j: list[int] = []
+    ev_s: list[float] = []
+    ev_x: list[float] = []
+    jump_times: list[float] = []
+    stats = {"steps": 0, "rhs_evaluations": 0, "restarts": 0, "root_solves": 0}
+    cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
+    solver_cls = _METHODS[opts.method]
+    h_prev: float | None = None
+    start_wall = _time.perf_counter()
+    sub = np.linspace(0.0, 1.0, opts.n_sub + 2)[1:]
+
+    while t < T and cause is TerminationCause.T_REACHED_END:
+        t_bound = float(breakpoints[np.searchsorted(breakpoints, t, side="right")])
+        first = None if h_prev is None else min(h_prev, t_bound - t)
+        solver = solver_cls(
+            rhs,
+            t,
+            y,
+            t_bound,
+            rtol=opts.rtol,
+            atol=opts.atol,
+            max_step=opts.max_step,
+            first_step=first if first and first > 0 else None,
+        )
+        stats["restarts"] += 1
+        while True:
+            status = solver.step()
+            if solver.status == "failed":
+                cause = TerminationCause.SOLVER_FAILED
+                message = f"The integrator failed at t = {solver.t!r}: {status}. Loosen `rtol`/`atol`."
+                break
+            stats["steps"] += 1
+            t_old, t_new = solver.t_old, solver.t
+            if not np.all(np.isfinite(solver.y)):
+                cause = TerminationCause.STATE_NOT_FINITE
+                message = f"The state became non-finite at t = {t_new!r}."
+                break
+            dense = solver.dense_output()
+            ts = t_old + (t_new - t_old) * sub
+            ts[-1] = t_new
+            X = _rows_at(dense, n, ts)
+            G = np.abs(X - xs) - delta
+            hit_rows = np.flatnonzero((G >= 0).any(axis=1))
+            if hit_rows.size == 0:
+                if opts.store:
+                    traj.append(dense, t_new)
+                h_prev = t_new - t_old
+                if solver.status == "finished":
+                    t, y = t_new, solver.y.copy()
+                    break
+                continue
+            k = int(hit_rows[0])
+            lo = t_old if k == 0 else float(ts[k - 1])
+            hi = float(ts[k])
+            crossing = np.flatnonzero(G[k] >= 0)
+            roots = np.empty(crossing.size)
+            for q, i in enumerate(crossing):
+                fi = _row_interp(dense, int(i))
+                sgn = 1.0 if X[k, i] - xs[i] >= 0 else -1.0
+
+                def g(tt: float, fi=fi, sgn=sgn, i=i) -> float:
+                    return sgn * (fi(tt) - xs[i]) - delta
+
+                g_lo = g(lo)
+                if g_lo >= 0:
+                    roots[q] = lo
+                else:
+                    roots[q] = brentq(g, lo, hi, xtol=opts.root_xtol, rtol=4 * np.finfo(float).eps)
+                    stats["root_solves"] += 1
+            t_star = float(roots.min())
+            y_star = dense(t_star)
+            y_star = np.asarray(y_star, dtype=float)
+            gnow = np.abs(y_star[:n] - xs) - delta
+            nodes = set(crossing[roots <= t_star + opts.tie_tol].tolist())
+            nodes |= set(np.flatnonzero(gnow >= -opts.guard_tol).tolist())
+            nodes_arr = np.array(sorted(nodes), dtype=np.int64)
+            # Slope d/dt (x_i - xs_i) = u_i just before the jump (old discrete state).
+            u_pre = rhs(t_star, y_star)[:n]
+            jump_index = len(jump_times) + 1
+            for i in nodes_arr:
+                ev_t.append(t_star)
+                ev_i.append(int(i))
+                ev_j.append(jump_index)
+                ev_s.append(float(u_pre[i]))
+                ev_x.append(float(y_star[i]))
+            jump_times.append(t_star)
+            aut.jump(y_star, disc, nodes_arr, in_place=True)
+            set_discrete()
+            if opts.store:
+                traj.append(dense, t_star)
+            h_prev = max(t_star - t_old, (t_new - t_old) * 1e-3)
+            t, y = t_star, y_star
+            if progress is not None:
+                progress(t, len(ev_t))
+            if len(ev_t) >= opts.max_events:
+                cause = TerminationCause.EVENT_BUDGET_EXHAUSTED
+                message = (
+                    f"The event budget max_events={opts.max_events} was used up at t = {t!r}. "
+                    "Increase `max_events` or shorten the horizon."
+                )
+            elif len(jump_times) >= opts.zeno_jumps and t - jump_times[-opts.zeno_jumps] < opts.zeno_window:
+                cause = TerminationCause.ZENO_SUSPECTED
+                message = (
+                    f"{opts.zeno_jumps} jumps within {opts.zeno_window} s before t = {t!r}: "
+                    "the events accumulate (Zeno-like). Check `delta` and the command's "
+                    "derivative, or relax `zeno_jumps`/`zeno_window`."
+                )
+            break
+        stats["rhs_evaluations"] += solver.nfev
+        if progress is not None:
+            progress(t, len(ev_t))
+
+    stats["wall_time"] = _time.perf_counter() - start_wall
+    return HybridArc(
+        automaton=aut,
+        x0=np.asarray(x0, dtype=float).copy(),
+        horizon=T,
+        t_final=float(t),
+        events=EventTable.from_lists(ev_t, ev_i, ev_j, ev_s, ev_x),
+        trajectory=traj if opts.store else None,
+        termination=cause,
+        message=message,
+        engine="continuous",
+        options=asdict(opts),
+        stats=stats,
+        integrals={"sq_err": y[S : S + n].copy(), "effort": float(y[S + n])},
+    )
