@@ -1,0 +1,128 @@
+"""Network validation and CSR layout; commands in closed form against their ODE."""
+
+import networkx as nx
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hybrid_oc as hoc
+from hybrid_oc import ConfigError, Network
+
+
+def test_csr_layout_and_reverse_edges():
+    net = Network(6, [(0, 1), (1, 2), (1, 3), (2, 4), (3, 4), (4, 5)], leaders=[0])
+    assert net.m == 12
+    e = np.arange(net.m)
+    assert np.array_equal(net.rev[net.rev], e)
+    assert np.array_equal(net.src[net.rev], net.dst)
+    assert np.all(np.diff(net.src) >= 0)
+    for i in range(net.n):
+        assert np.all(net.src[net.indptr[i] : net.indptr[i + 1]] == i)
+    assert net.degree.tolist() == [1, 3, 2, 2, 3, 1]
+
+
+def test_closed_loop_matrix_is_L_plus_KD():
+    net = Network(3, [(0, 1), (1, 2)], leaders=[0])
+    w = np.array([2.0, 3.0, 5.0, 7.0])  # a01, a10, a12, a21
+    F = net.closed_loop_matrix(w).toarray()
+    L = net.laplacian(w).toarray()
+    assert np.allclose(L @ np.ones(3), 0)
+    assert np.allclose(F, L + np.diag([2.0, 0, 0]))
+    assert F[1, 0] == -3.0 and F[1, 2] == -5.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n": 4, "edges": [(0, 1), (2, 3)], "leaders": [0]}, "connected"),
+        ({"n": 3, "edges": [(0, 1), (1, 2)], "leaders": []}, "leader"),
+        ({"n": 3, "edges": [(0, 0), (1, 2)], "leaders": [0]}, "self-loop"),
+        ({"n": 3, "edges": [(0, 1), (1, 5)], "leaders": [0]}, "out of range"),
+        ({"n": 3, "edges": [(0, 1), (1, 2)], "leaders": [3]}, "out of range"),
+        ({"n": 3, "edges": [(0, 1), (1, 0), (1, 2)], "leaders": [0]}, "repeats"),
+        ({"n": 1, "edges": [(0, 1)], "leaders": [0]}, "at least 2"),
+    ],
+)
+def test_network_errors_name_the_argument(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        Network(**kwargs)
+
+
+def test_non_finite_initial_state_is_rejected():
+    aut = hoc.get_scenario("ex1-setc-a1").automaton()
+    with pytest.raises(ConfigError, match=r"x0\[2\]"):
+        aut.initial_state([0.0, 0.1, np.nan, 0.0])
+    with pytest.raises(ConfigError, match="shape"):
+        aut.initial_state([0.0, 0.1])
+
+
+def test_from_networkx_relabels_and_keeps_leaders():
+    g = nx.Graph([("b", "c"), ("a", "b")])
+    net = Network.from_networkx(g, leaders=["a"])
+    assert net.leaders == (0,)
+    assert net.edges.tolist() == [[0, 1], [1, 2]]
+    with pytest.raises(ConfigError, match="leaders"):
+        Network.from_networkx(g, leaders=["z"])
+
+
+def test_filtered_square_wave_matches_three_lag_ode():
+    """Closed form vs the cascaded-lag ODE integrated by DOP853 (rtol 1e-12): 1e-9."""
+    cmd = hoc.FilteredSquareWave(period=20.0, tau=0.25)
+
+    def rhs(t, y):
+        s = 1.0 if (t % 20.0) < 10.0 else -1.0
+        return [(s - y[0]) / 0.25, (y[0] - y[1]) / 0.25, (y[1] - y[2]) / 0.25]
+
+    ts = np.array([0.5, 9.99, 10.1, 10.7, 15.0, 20.3, 33.0])
+    sol_y = []
+    y = [1.0, 1.0, 1.0]
+    t_prev = 0.0
+    # integrate piecewise between switching times for accuracy
+    knots = [10.0, 20.0, 30.0, 40.0]
+    grid = np.sort(np.concatenate([ts, knots]))
+    out = {}
+    for tk in grid:
+        r = solve_ivp(rhs, (t_prev, tk), y, method="DOP853", rtol=1e-12, atol=1e-14)
+        y = r.y[:, -1]
+        t_prev = tk
+        out[tk] = (y[2], (y[1] - y[2]) / 0.25)
+    sol_y = np.array([out[t][0] for t in ts])
+    sol_dy = np.array([out[t][1] for t in ts])
+    assert np.allclose(cmd.value(ts), sol_y, atol=1e-9)
+    assert np.allclose(cmd.derivative(ts), sol_dy, atol=1e-8)
+    assert np.all(np.abs(cmd.derivative(np.linspace(0, 40, 20001))) <= cmd.derivative_bound())
+
+
+def test_command_derivatives_by_finite_differences():
+    h = 1e-6
+    t = np.linspace(0.3, 19.7, 37)
+    for cmd in (
+        hoc.FilteredSquareWave(period=8.0, tau=0.1),
+        hoc.Sinusoid(amplitude=0.7, period=3.0, phase=0.2),
+        hoc.SmoothStep(start_level=-1, end_level=2, t_start=1.0, duration=3.0),
+    ):
+        fd = (cmd.value(t + h) - cmd.value(t - h)) / (2 * h)
+        assert np.allclose(cmd.derivative(t), fd, atol=1e-6), cmd
+        grid = np.linspace(0, 20, 4001)
+        assert np.max(np.abs(cmd.derivative(grid))) <= cmd.derivative_bound() + 1e-12
+        assert np.max(np.abs(cmd.value(grid))) <= cmd.value_bound() + 1e-12
+
+
+def test_switching_times():
+    cmd = hoc.FilteredSquareWave(period=20.0)
+    assert cmd.switching_times(0.0, 40.0).tolist() == [10.0, 20.0, 30.0]
+    assert cmd.switching_times(10.0, 25.0).tolist() == [20.0]
+
+
+def test_bad_commands_are_rejected():
+    with pytest.raises(ConfigError, match="tau"):
+        hoc.FilteredSquareWave(tau=0.0)
+    with pytest.raises(ConfigError, match="period"):
+        hoc.Sinusoid(period=float("inf"))
+    with pytest.raises(ConfigError, match="not finite"):
+        hoc.CallableCommand(lambda t: np.full_like(t, np.inf), lambda t: t, value_bound=1, derivative_bound=1)
+    cmd = hoc.CallableCommand(
+        lambda t: np.where(t > 1, np.nan, 0.0), lambda t: 0 * t, value_bound=1, derivative_bound=0
+    )
+    with pytest.raises(ConfigError, match="not finite at t"):
+        cmd.value(np.array([0.5, 2.0]))
