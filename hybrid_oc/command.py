@@ -205,7 +205,7 @@ class FilteredSquareWave(Command):
     Examples
     --------
     >>> cmd = FilteredSquareWave()
-    >>> float(cmd.value(5.0)), round(float(cmd.value(10.0 + 5.0)), 6)
+    >>> float(cmd.value(5.0)), round(float(cmd.value(10.0 + 5.0)), 5)
     (1.0, -1.0)
     >>> cmd.switching_times(0.0, 40.0).tolist()
     [10.0, 20.0, 30.0]

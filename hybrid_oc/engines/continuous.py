@@ -58,8 +58,12 @@ class ContinuousOptions:
     rtol, atol : float
         Integrator tolerances. The defaults give event times within about 1e-9 s of
         the closed form on the paper's examples (tests/test_event_times.py).
-    max_step : float
-        Upper bound on a step (``inf``: the solver's choice).
+    max_step : float or None
+        Upper bound on a step. ``None`` (default): ``3 / max(zeta1, zeta2, psi)`` for
+        PETC (6 ms at the paper's rates), no bound for SETC. Explicit Runge-Kutta steps
+        longer than that on the stiff weight filters keep the step-end error within
+        tolerance but not the dense output between step ends (measured: weights 2.5e-6
+        outside their box with unbounded steps, 2e-13 with the default).
     n_sub : int
         Interior guard samples per step (double-crossing protection).
     tie_tol : float
@@ -80,7 +84,7 @@ class ContinuousOptions:
     method: str = "DOP853"
     rtol: float = 1e-10
     atol: float = 1e-12
-    max_step: float = math.inf
+    max_step: float | None = None
     n_sub: int = 8
     tie_tol: float = 1e-10
     guard_tol: float = 1e-12
@@ -93,7 +97,8 @@ class ContinuousOptions:
     def __post_init__(self) -> None:
         if self.method not in _METHODS:
             raise ConfigError(f"`method` must be one of {sorted(_METHODS)} (got {self.method!r}).")
-        for name in ("rtol", "atol", "max_step", "tie_tol", "root_xtol", "zeno_window"):
+        names = ("rtol", "atol", "tie_tol", "root_xtol", "zeno_window")
+        for name in (*names, *(("max_step",) if self.max_step is not None else ())):
             v = getattr(self, name)
             if not isinstance(v, int | float) or math.isnan(v) or v <= 0:
                 raise ConfigError(f"`{name}` must be > 0 (got {v!r}).")
@@ -237,6 +242,9 @@ def simulate_continuous(
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     solver_cls = _METHODS[opts.method]
     h_prev: float | None = None
+    max_step = opts.max_step
+    if max_step is None:
+        max_step = 3.0 / max(law.zeta1, law.zeta2, law.psi) if dynamic else math.inf
     start_wall = _time.perf_counter()
     sub = np.linspace(0.0, 1.0, opts.n_sub + 2)[1:]
 
@@ -250,7 +258,7 @@ def simulate_continuous(
             t_bound,
             rtol=opts.rtol,
             atol=opts.atol,
-            max_step=opts.max_step,
+            max_step=max_step,
             first_step=first if first and first > 0 else None,
         )
         stats["restarts"] += 1

@@ -4,7 +4,9 @@ At each sample ``t_k = k Ts`` the guards ``|x_i - xs_i| >= delta`` are checked; 
 violating node broadcasts ``xs_i := x_i(t_k)`` in one jump (same jump map as every
 engine, :func:`hybrid_oc.coupling.apply_broadcasts`); then the flow map is applied by
 forward Euler, ``y_{k+1} = y_k + Ts f(t_k, y_k)`` with the control held over the sample
-interval. Event times are therefore multiples of ``Ts``. As ``Ts -> 0`` the metrics
+interval. Event times are therefore multiples of ``Ts``. Forward Euler of the weight
+filters is stable only for ``Ts max(zeta1, zeta2, psi) < 2`` (4 ms at the paper's 500/s):
+beyond it the run ends with ``STATE_NOT_FINITE``. As ``Ts -> 0`` the metrics
 converge to the continuous engine's (tests/test_engines_agree.py).
 """
 
@@ -86,6 +88,8 @@ def simulate_sampled(
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     start_wall = _time.perf_counter()
     k_end = M
+    errstate = np.errstate(over="ignore", invalid="ignore")  # blow-up -> STATE_NOT_FINITE
+    errstate.__enter__()
     for k in range(M):
         t = float(tk[k])
         x = y[:n]
@@ -121,6 +125,7 @@ def simulate_sampled(
             break
         if progress is not None and k % 1000 == 0:
             progress(t, len(ev_t))
+    errstate.__exit__(None, None, None)
     Y[k_end] = y
     stats = {
         "steps": k_end,

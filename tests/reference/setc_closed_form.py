@@ -231,8 +231,12 @@ class _FilterTable:
     """Filter deviations (E1, E2, E3) and levels at the start of each half period."""
 
     def __init__(self, period, tau, be):
-        if not (float(period) > 0 and float(tau) > 0
-                and math.isfinite(float(period)) and math.isfinite(float(tau))):
+        if not (
+            float(period) > 0
+            and float(tau) > 0
+            and math.isfinite(float(period))
+            and math.isfinite(float(tau))
+        ):
             raise ValueError("period and tau must be finite and positive")
         self.be = be
         self.period = be.num(period)
@@ -366,8 +370,7 @@ def filtered_square_wave(t, period: float = 20.0, tau: float = 0.25):
     return c.reshape(tt.shape), cd.reshape(tt.shape)
 
 
-def filtered_square_wave_integral(t0: float, t1: float, period: float = 20.0,
-                                  tau: float = 0.25) -> float:
+def filtered_square_wave_integral(t0: float, t1: float, period: float = 20.0, tau: float = 0.25) -> float:
     """Closed form of ``int_{t0}^{t1} c(s) ds`` (any span, across switching times)."""
     return float(_table(period, tau).integral(float(t0), float(t1)))
 
@@ -507,7 +510,7 @@ def _leader_crossing(tab: _FilterTable, t0, e0, b, g, delta, t_end, max_iter: in
             ehi = e_of(thi)
             if abs(ehi) >= delta:
                 lev = delta if ept > 0 else -delta
-                root = be.root(lambda q: e_of(q) - lev, ep_of, t, thi, et - lev, ehi - lev)
+                root = be.root(lambda q, lev=lev: e_of(q) - lev, ep_of, t, thi, et - lev, ehi - lev)
                 return root, False
             t = thi
             et = ehi
@@ -517,8 +520,22 @@ def _leader_crossing(tab: _FilterTable, t0, e0, b, g, delta, t_end, max_iter: in
     raise RuntimeError("leader crossing search did not converge (grazing?)")
 
 
-def setc_simulate(n, edges, leaders, x0, a, delta, horizon, *, period=20.0, tau=0.25,
-                  command="square", c0=0.0, tie_tol=1e-12, dps=None) -> SETCResult:
+def setc_simulate(
+    n,
+    edges,
+    leaders,
+    x0,
+    a,
+    delta,
+    horizon,
+    *,
+    period=20.0,
+    tau=0.25,
+    command="square",
+    c0=0.0,
+    tie_tol=1e-12,
+    dps=None,
+) -> SETCResult:
     """Run the SETC hybrid system exactly (piecewise closed form); see module docstring.
 
     ``dps=None`` uses float64, an integer uses mpmath with that many digits."""
@@ -538,9 +555,21 @@ def setc_simulate(n, edges, leaders, x0, a, delta, horizon, *, period=20.0, tau=
     tab = _table(period, tau, be) if command == "square" else None
     xs = list(x)
     t = be.num(0)
-    res = SETCResult(events=[], events_exact=[], seg_t=[], seg_x=[], seg_xs=[], seg_b=[], g=g,
-                     command=command, c0=c0, period=period, tau=tau, horizon=float(horizon),
-                     backend=be)
+    res = SETCResult(
+        events=[],
+        events_exact=[],
+        seg_t=[],
+        seg_x=[],
+        seg_xs=[],
+        seg_b=[],
+        g=g,
+        command=command,
+        c0=c0,
+        period=period,
+        tau=tau,
+        horizon=float(horizon),
+        backend=be,
+    )
 
     while True:
         b = []
@@ -572,8 +601,8 @@ def setc_simulate(n, edges, leaders, x0, a, delta, horizon, *, period=20.0, tau=
         rest = [T[i] for i in range(n) if i not in group]
         gap = min(rest) - tmin if rest else be.inf
         dt = tmin - t
-        I = res.integral(t, tmin) if any(gi != 0 for gi in g) else dt * 0
-        x = [x[i] + b[i] * dt + g[i] * I for i in range(n)]
+        cint = res.integral(t, tmin) if any(gi != 0 for gi in g) else dt * 0
+        x = [x[i] + b[i] * dt + g[i] * cint for i in range(n)]
         cnow = c0 if command == "constant" else tab.c(tmin)
         for i in group:
             res.events_exact.append((tmin, i))
@@ -587,12 +616,39 @@ def setc_simulate(n, edges, leaders, x0, a, delta, horizon, *, period=20.0, tau=
     return res
 
 
-def setc_events(n, edges, leaders, x0, a, delta, horizon, *, period=20.0, tau=0.25,
-                command="square", c0=0.0, tie_tol=1e-12, dps=None):
+def setc_events(
+    n,
+    edges,
+    leaders,
+    x0,
+    a,
+    delta,
+    horizon,
+    *,
+    period=20.0,
+    tau=0.25,
+    command="square",
+    c0=0.0,
+    tie_tol=1e-12,
+    dps=None,
+):
     """All broadcast events in ``[0, horizon)`` as ``(time, node)`` tuples (float times),
     in time order, ties in ascending node order."""
-    return setc_simulate(n, edges, leaders, x0, a, delta, horizon, period=period, tau=tau,
-                         command=command, c0=c0, tie_tol=tie_tol, dps=dps).events
+    return setc_simulate(
+        n,
+        edges,
+        leaders,
+        x0,
+        a,
+        delta,
+        horizon,
+        period=period,
+        tau=tau,
+        command=command,
+        c0=c0,
+        tie_tol=tie_tol,
+        dps=dps,
+    ).events
 
 
 def setc_state(res: SETCResult, t):
@@ -603,14 +659,14 @@ def setc_state(res: SETCResult, t):
     if kseg < 0:
         raise ValueError("t before 0")
     t0 = res.seg_t[kseg]
-    I = res.integral(t0, tt) if any(gi != 0 for gi in res.g) else tt * 0
-    x = [res.seg_x[kseg][i] + res.seg_b[kseg][i] * (tt - t0) + res.g[i] * I
-         for i in range(len(res.g))]
+    cint = res.integral(t0, tt) if any(gi != 0 for gi in res.g) else tt * 0
+    x = [res.seg_x[kseg][i] + res.seg_b[kseg][i] * (tt - t0) + res.g[i] * cint for i in range(len(res.g))]
     return (np.array([float(v) for v in x]), np.array([float(v) for v in res.seg_xs[kseg]]))
 
 
-def first_ill_conditioned_event(res: SETCResult, slope_tol: float = 1e-9,
-                                gap_tol: float = 1e-9, tie_tol: float = 1e-12):
+def first_ill_conditioned_event(
+    res: SETCResult, slope_tol: float = 1e-9, gap_tol: float = 1e-9, tie_tol: float = 1e-12
+):
     """Index of the first event after which float64-level perturbations can change the
     discrete event sequence: an event whose crossing slope ``|x_i'|`` is below
     ``slope_tol`` (grazing/near-zero slope), or whose group is followed by another
