@@ -63,6 +63,13 @@ class Command:
         """``sup_t |c(t)|`` (an upper bound)."""
         raise NotImplementedError
 
+    def segment(self, t0: float) -> Callable[[float], float]:
+        """Fast scalar ``t -> c(t)`` valid from ``t0`` up to the next switching time.
+
+        Engines call it once per flow segment; the default wraps :meth:`value`.
+        """
+        return lambda t: float(self.value(t))
+
     def derivative_bound(self) -> float:
         """``sup_t |c'(t)|`` (an upper bound)."""
         raise NotImplementedError
@@ -84,6 +91,10 @@ class Constant(Command):
 
     def value(self, t: Any) -> np.ndarray:
         return np.full(np.shape(t), self.level)
+
+    def segment(self, t0: float) -> Callable[[float], float]:
+        level = self.level
+        return lambda t: level
 
     def derivative(self, t: Any) -> np.ndarray:
         return np.zeros(np.shape(t))
@@ -300,6 +311,17 @@ class FilteredSquareWave(Command):
         z3 = (z0[2] + z0[1] * rr + z0[0] * rr * rr / 2) * ee
         k = max(math.floor(t0 / self.half), 0)
         return float(s[0]), np.array([z1, z2, z3]), self.tau, (k + 1) * self.half
+
+    def segment(self, t0: float) -> Callable[[float], float]:
+        s, z, tau, _ = self.local_expansion(t0)
+        z1, z2, z3 = (float(v) for v in z)
+        exp = math.exp
+
+        def c(t: float) -> float:
+            r = (t - t0) / tau
+            return s + (z3 + z2 * r + z1 * r * r / 2) * exp(-r)
+
+        return c
 
     def value_bound(self) -> float:
         return abs(self.amplitude)

@@ -195,37 +195,55 @@ def simulate_continuous(
     nm = n + net.m
     dynamic = law.dynamic
 
+    m = net.m
+    mirror, mirror_src = roles.mirror, net.rev[roles.mirror]
+    maxrule, max_src = roles.maxrule, net.dst[roles.maxrule]
+    starts = net.indptr[:-1]
+    algebraic = bool(mirror.size or maxrule.size)
+    dyn = roles.dynamic.astype(float)
+    zeta1 = getattr(law, "zeta1", 0.0)
+    zeta2 = getattr(law, "zeta2", 0.0)
+    psi = getattr(law, "psi", 0.0)
+
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         a_state = y[n:nm]
-        a = roles.effective(a_state) if (roles.mirror.size or roles.maxrule.size) else a_state
-        c = float(cmd.value(t))
+        if algebraic:
+            a = a_state.copy()
+            a[mirror] = a_state[mirror_src]
+            if maxrule.size:
+                a[maxrule] = np.maximum.reduceat(a_state, starts)[max_src]
+        else:
+            a = a_state
+        err = xs - c_seg(t)
         deg = np.bincount(src, weights=a, minlength=n)
-        u = -(np.bincount(src, weights=a * rel, minlength=n) + kvec * deg * (xs - c))
+        u = -(np.bincount(src, weights=a * rel, minlength=n) + kvec * deg * err)
         dy = np.empty_like(y)
         dy[:n] = u
         if dynamic:
-            th = y[nm : nm + net.m]
-            ga = y[nm + net.m : S]
-            rho = np.where(act_e, ga * law.a_max, law.a_min)
-            dy[n:nm] = dyn * (-law.zeta1 * (a_state - th))
-            dy[nm : nm + net.m] = dyn * (-law.zeta2 * (th - rho))
-            dy[nm + net.m : S] = dyn * (-law.psi * (ga - target))
+            th = y[nm : nm + m]
+            ga = y[nm + m : S]
+            rho = rho_gain * ga + rho_idle
+            dy[n:nm] = dyn * (-zeta1 * (a_state - th))
+            dy[nm : nm + m] = dyn * (-zeta2 * (th - rho))
+            dy[nm + m : S] = dyn * (-psi * (ga - target))
         else:
             dy[n:S] = 0.0
-        dy[S : S + n] = (xs - c) ** 2
-        dy[S + n] = float(u @ u)
+        dy[S : S + n] = err * err
+        dy[S + n] = u @ u
         return dy
 
     def set_discrete() -> None:
-        nonlocal xs, rel, act_e, target
+        nonlocal xs, rel, rho_gain, rho_idle, target
         xs = disc.xs.copy()
         rel = xs[src] - xs[dst]
         if dynamic:
-            act_e = disc.active[src]
+            act = disc.active[src]
+            rho_gain = np.where(act, law.a_max, 0.0)
+            rho_idle = np.where(act, 0.0, law.a_min)
             target = np.where(disc.low, law.gamma_low, law.gamma_high)
 
-    xs = rel = act_e = target = None
-    dyn = roles.dynamic.astype(float)
+    xs = rel = rho_gain = rho_idle = target = None
+    c_seg = cmd.segment(0.0)
     set_discrete()
 
     y = np.concatenate([y0, np.zeros(n + 1)])
@@ -251,6 +269,7 @@ def simulate_continuous(
     while t < T and cause is TerminationCause.T_REACHED_END:
         t_bound = float(breakpoints[np.searchsorted(breakpoints, t, side="right")])
         first = None if h_prev is None else min(h_prev, t_bound - t)
+        c_seg = cmd.segment(t)
         solver = solver_cls(
             rhs,
             t,
