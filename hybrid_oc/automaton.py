@@ -188,13 +188,33 @@ class HybridAutomaton:
         x = self.split(y)[0]
         return apply_broadcasts(self.network, self.law, self.delta, disc, nodes, x[nodes], in_place=in_place)
 
-    def speed_bound(self, disc: DiscreteState) -> np.ndarray:
-        """Bound ``U_i >= |x_i'|`` valid until the next jump, from the weight box.
+    def weight_upper_bound(self, y: np.ndarray, disc: DiscreteState) -> np.ndarray:
+        """Per-edge bound on the effective weights until the next jump, shape (m,).
 
-        ``|u_i| <= hi * sum_j (|xs_i - xs_j| + k_i (|xs_i| + sup|c|))``.
+        Between jumps the targets are constant and the cascade ``gamma -> theta -> a``
+        is a chain of first-order lags (a positive system), so each state stays below
+        the largest of its own value and its upstream values:
+        ``a <= max(a, theta, rho_max)`` with ``rho_max = a_max max(gamma, target)``
+        while active and ``a_min`` otherwise.
+        """
+        _, a, th, ga = self.split(y)
+        law = self.law
+        if not law.dynamic:
+            return self.roles.effective(a)
+        act = disc.active[self.network.src]
+        target = np.where(disc.low, law.gamma_low, law.gamma_high)
+        rho_max = np.where(act, law.a_max * np.maximum(ga, target), law.a_min)
+        return self.roles.effective(np.maximum(np.maximum(a, th), rho_max))
+
+    def speed_bound(self, disc: DiscreteState, y: np.ndarray | None = None) -> np.ndarray:
+        """Bound ``U_i >= |x_i'|`` valid until the next jump.
+
+        ``|u_i| <= sum_j w_ij (|xs_i - xs_j| + k_i (|xs_i| + sup|c|))`` with ``w`` the
+        weight box's upper end, or :meth:`weight_upper_bound` when the state ``y`` is
+        given.
         """
         net = self.network
-        hi = self.law.weight_box()[1]
+        w = self.law.weight_box()[1] if y is None else self.weight_upper_bound(y, disc)
         cb = self.command.value_bound()
         diff = np.abs(disc.xs[net.src] - disc.xs[net.dst]) + net.k[net.src] * (np.abs(disc.xs[net.src]) + cb)
-        return hi * net.row_sum(diff)
+        return net.row_sum(w * diff)

@@ -90,11 +90,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         "coupling", "engine", "a", "a_min", "a_max", "eps", "gamma_low", "remark4", "exclusion",
         "delta", "horizon", "rtol", "atol", "method", "max_step",
     ]  # fmt: skip
-    ov = {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
-    engine = ov.get("engine")
-    if args.Ts is not None and engine == "sampled":
-        ov["Ts"] = args.Ts
-    return ov
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
 def _versions() -> dict[str, str]:
@@ -118,6 +114,8 @@ def _simulate(args: argparse.Namespace):
     ov = _overrides(args)
     if ov:
         sc = sc.with_overrides(**ov)
+    if args.Ts is not None and sc.engine == "sampled":  # the engine may come from the file
+        sc = sc.with_overrides(Ts=args.Ts)
     prog = _Progress(sc.horizon, enabled=not args.quiet and sys.stderr.isatty())
     t0 = time.perf_counter()
     try:
@@ -139,6 +137,7 @@ def result_document(sc: Any, arc: Any, metrics: Any, wall: float) -> dict[str, A
         "events": [
             {"time": float(t), "node": int(i), "jump": int(j), "slope": float(s)}
             for t, i, j, s in zip(ev.time, ev.node, ev.jump, ev.slope, strict=True)
+            if t < sc.horizon
         ],
         "termination": {"cause": arc.termination.value, "message": arc.message},
         "t_final": arc.t_final,
@@ -170,7 +169,7 @@ def _metrics_table(sc: Any, arc: Any, m: Any, wall: float) -> str:
         f"{'metric':<22}{'grid (Ts=' + format(m.Ts, 'g') + ')':>18}{'exact':>14}",
         f"{'RMSE':<22}{m.rmse:>18.4f}{m.rmse_exact:>14.4f}",
         f"{'E (control effort)':<22}{m.effort:>18.4f}{m.effort_exact:>14.4f}",
-        f"{'peak |u|':<22}{m.peak_u:>18.4f}{m.peak_u_exact:>14.4f}",
+        f"{'peak |u|':<22}{m.peak_u:>18.4f}{m.peak_u_dense:>14.4f}  (dense)",
         f"{'total events':<22}{m.events:>18d}",
         f"{'events per node':<22}{'  ' + str(list(m.events_per_node)):>18}",
         f"termination: {arc.termination.name} - {arc.message}  (wall time {wall:.2f} s)",
@@ -180,7 +179,6 @@ def _metrics_table(sc: Any, arc: Any, m: Any, wall: float) -> str:
 
 def _cmd_verify(args: argparse.Namespace) -> int:
     from analysis.verify import main_verify
-
     from hybrid_oc.result import HybridArc
 
     src = Path(args.scenario)

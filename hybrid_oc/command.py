@@ -31,6 +31,8 @@ __all__ = [
 
 
 def _finite(name: str, value: Any, *, positive: bool = False) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"`{name}` must be a real number (got {value!r}).")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -377,6 +379,10 @@ class CallableCommand(Command):
         self._dc = derivative
         self._vb = _finite("value_bound", value_bound)
         self._db = _finite("derivative_bound", derivative_bound)
+        if self._vb < 0 or self._db < 0:
+            raise ConfigError(
+                f"`value_bound` and `derivative_bound` must be >= 0 (got {value_bound!r}, {derivative_bound!r})."
+            )
         self._sw = np.sort(np.asarray(switching_times, dtype=float))
         probe = np.array([0.0])
         for name, f in (("value", value), ("derivative", derivative)):

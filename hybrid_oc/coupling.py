@@ -47,6 +47,8 @@ __all__ = [
 
 
 def _positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"`{name}` must be a real number (got {value!r}).")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -169,6 +171,8 @@ class OrchestratedCoupling(CouplingLaw):
             raise ConfigError(
                 f"`gamma_low` must be < `gamma_high` (got {self.gamma_low!r} >= {self.gamma_high!r})."
             )
+        if self.a_min > self.a_max:
+            raise ConfigError(f"`a_min` must be <= `a_max` (got {self.a_min!r} > {self.a_max!r}).")
         if self.remark4 not in ("max", "mirror"):
             raise ConfigError(f"`remark4` must be 'max' or 'mirror' (got {self.remark4!r}).")
         if not isinstance(self.exclusion, bool | np.bool_):

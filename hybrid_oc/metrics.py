@@ -6,6 +6,9 @@ Grid versions, on ``t_k = k Ts``, ``k = 0..M-1``, ``M = round(T / Ts)``:
 * ``E = (1/M) sum_k sum_i u_i(t_k)^2``
 * total events in ``[0, T)``, per node, and peak ``|u|``.
 
+``peak_u_dense`` is ``max |u|`` on a 4x finer grid plus both one-sided limits at every
+jump (an estimate of ``sup |u|``).
+
 Exact versions replace the sample means by time averages over ``[0, T]``
 (``(1/T) integral``); they do not depend on the grid.
 """
@@ -18,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Metrics", "grid_metrics"]
+__all__ = ["Metrics", "exact_from_integrals", "grid", "grid_metrics"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,7 @@ class Metrics:
     events_per_node: tuple[int, ...]
     rmse_exact: float
     effort_exact: float
-    peak_u_exact: float
+    peak_u_dense: float
     Ts: float
     horizon: float
 

@@ -129,8 +129,8 @@ class Network:
         if ncomp > 1:
             lonely = np.flatnonzero(labels != labels[0]).tolist()
             raise ConfigError(
-                f"the graph must be connected: nodes {lonely[:10]} are not reachable from node 0 "
-                f"({ncomp} components)."
+                f"`edges` must form a connected graph on n={n} nodes: nodes {lonely[:10]} are not "
+                f"reachable from node 0 ({ncomp} components)."
             )
         is_leader = np.zeros(n, dtype=bool)
         is_leader[list(leaders)] = True

@@ -28,7 +28,7 @@ from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.command import command_from_dict
 from hybrid_oc.coupling import DiscreteState, apply_broadcasts, coupling_from_dict
 from hybrid_oc.errors import ConfigError
-from hybrid_oc.metrics import Metrics, exact_from_integrals, grid, grid_metrics
+from hybrid_oc.metrics import Metrics, exact_from_integrals, grid
 from hybrid_oc.network import Network
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "HybridArc",
     "StepTrajectory",
     "TerminationCause",
+    "register_trajectory",
 ]
 
 
@@ -245,7 +246,8 @@ class GridTrajectory:
             )
         k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 2)
         w = ((t - self.t[k]) / (self.t[k + 1] - self.t[k]))[:, None]
-        return y[k] * (1 - w) + y[k + 1] * w
+        with np.errstate(invalid="ignore", over="ignore"):  # a blown-up run holds inf
+            return y[k] * (1 - w) + y[k + 1] * w
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {"traj_grid_t": self.t, "traj_grid_y": self.y}
@@ -462,26 +464,67 @@ class HybridArc:
         return out[0] if scalar else out
 
     # ------------------------------------------------------------------ metrics
-    def metrics(self, Ts: float = 1e-3) -> Metrics:
-        """The paper's metrics on the grid ``k Ts`` and their exact versions."""
-        if not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
+    def u_left(self, t: Any) -> np.ndarray:
+        """Left limits ``u(t^-)`` (the control just before any jump at ``t``), shape (K, n)."""
+        arr, scalar = self._times(t)
+        y = self.trajectory.evaluate(arr)
+        net = self.network
+        a = self.automaton.weights(y)
+        xs = np.empty((arr.size, net.n))
+        ev = self.events
+        for i in range(net.n):
+            sel = ev.node == i
+            idx = np.searchsorted(ev.time[sel], arr, side="left") - 1
+            vi = ev.x[sel]
+            xs[:, i] = np.where(idx >= 0, vi[np.maximum(idx, 0)] if vi.size else 0.0, self.x0[i])
+        c = np.asarray(self.command.value(arr), float)
+        rel = (xs[:, net.src] - xs[:, net.dst]) * a
+        out = -(net.row_sum(rel) + net.k * net.row_sum(a) * (xs - c[:, None]))
+        return out[0] if scalar else out
+
+    def metrics(self, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
+        """The paper's metrics on the grid ``t_k = k Ts`` and their exact versions.
+
+        ``rmse``/``effort``/``peak_u`` follow the paper's grid definitions (MODEL.md);
+        ``rmse_exact``/``effort_exact`` are time averages over ``[0, T]`` from the
+        engine's integrals. ``peak_u_dense`` is ``max |u|`` over a grid four times finer
+        than ``Ts`` and both one-sided limits at every jump: a dense estimate of
+        ``sup |u|``, not a certified bound. The grid is processed in chunks of ``chunk``
+        times, so memory is ``O(chunk n)``.
+        """
+        if isinstance(Ts, bool) or not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
             raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")
         T = self.t_final
         tk = grid(T, Ts)
-        xs = self.xs(tk)
-        u = self.u(tk)
-        c = self.c(tk)
-        rmse, effort, peak = grid_metrics(xs, c, u)
+        M = tk.size
+        sq = np.zeros(self.network.n)
+        effort = 0.0
+        peak = 0.0
+        for lo in range(0, M, chunk):
+            t = tk[lo : lo + chunk]
+            u = self.u(t)
+            err = self.xs(t) - self.c(t)[:, None]
+            sq += np.sum(err**2, axis=0)
+            effort += float(np.sum(u**2))
+            peak = max(peak, float(np.max(np.abs(u))))
+        rmse = float(np.mean(np.sqrt(sq / M)))
+        effort /= M
+        fine = np.linspace(0.0, T, 4 * M + 1)
+        peak_dense = peak
+        for lo in range(0, fine.size, chunk):
+            peak_dense = max(peak_dense, float(np.max(np.abs(self.u(fine[lo : lo + chunk])))))
+        jt = self.jump_times
+        for lo in range(0, jt.size, chunk):
+            t = jt[lo : lo + chunk]
+            peak_dense = max(
+                peak_dense, float(np.max(np.abs(self.u(t)))), float(np.max(np.abs(self.u_left(t))))
+            )
         if self.integrals:
             rmse_x, effort_x = exact_from_integrals(
                 np.asarray(self.integrals["sq_err"]), float(self.integrals["effort"]), T
             )
         else:
             rmse_x, effort_x = math.nan, math.nan
-        jt = self.jump_times
-        peak_x = peak
-        if jt.size:
-            peak_x = max(peak, float(np.max(np.abs(self.u(jt)))))
         counts = self.counts()
         return Metrics(
             rmse=rmse,
@@ -491,7 +534,7 @@ class HybridArc:
             events_per_node=tuple(int(v) for v in counts),
             rmse_exact=rmse_x,
             effort_exact=effort_x,
-            peak_u_exact=peak_x,
+            peak_u_dense=peak_dense,
             Ts=float(Ts),
             horizon=float(T),
         )

@@ -76,6 +76,7 @@ __all__ = [
     "Scenario",
     "get_scenario",
     "load_scenario",
+    "resolve",
     "scenario_from_dict",
 ]
 
@@ -110,7 +111,7 @@ class Scenario:
         object.__setattr__(self, "x0", x0)
         for name in ("delta", "horizon"):
             v = getattr(self, name)
-            if not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"`{name}` must be > 0 and finite (got {v!r}).")
             object.__setattr__(self, name, float(v))
         if self.engine not in ENGINES:
@@ -230,8 +231,6 @@ _BUILDERS = {
     "ex2-petc-0.3-18": lambda: _example2("ex2-petc-0.3-18", _petc(0.3, 18.0, 0.02)),
 }
 SCENARIOS: tuple[str, ...] = tuple(_BUILDERS)
-#: SETC weight used by ``--coupling setc`` on the examples when ``--a`` is not given.
-_DEFAULT_SETC = {"example1": 1.0, "example2": 1.0}
 
 
 def get_scenario(name: str) -> Scenario:
@@ -266,11 +265,19 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "scenario") -> Sce
             raise ScenarioError(f"{source}: missing required field `network.{req}`.")
     try:
         shift = 1 if net.get("one_based", False) else 0
+        for key in ("edges", "leaders"):
+            raw = np.asarray(net[key])
+            if raw.size and (raw.dtype.kind not in "iu"):
+                raise ScenarioError(
+                    f"{source}: `network.{key}` must hold integer node labels (got {net[key]!r})."
+                )
         edges = np.asarray(net["edges"], dtype=np.int64) - shift
         leaders = tuple(int(v) - shift for v in np.atleast_1d(net["leaders"]))
         x0 = np.asarray(data["x0"], dtype=float)
         n = int(net.get("n", x0.size))
         network = Network(n, edges, leaders)
+    except ScenarioError:
+        raise
     except (ConfigError, ValueError, TypeError) as exc:
         raise ScenarioError(f"{source}: field `network`/`x0`: {exc}") from None
     try:

@@ -41,7 +41,11 @@ def test_double_crossing_inside_a_step_is_not_missed():
     assert abs(arc.events.time[0] - t_exact) < 1e-8
     # The same step sequence with only end-point checks (n_sub = 0) misses it: this test
     # would catch an engine that looks at step ends only.
-    blind = hoc.simulate_continuous(aut, [0.0, 0.0], 4.0, options=ContinuousOptions(n_sub=0))
+    blind = hoc.simulate_continuous(
+        aut, [0.0, 0.0], 4.0, options=ContinuousOptions(n_sub=0, exact_guard=False)
+    )
+    exact = hoc.simulate_continuous(aut, [0.0, 0.0], 4.0, options=ContinuousOptions(n_sub=0))
+    assert abs(exact.events.time[0] - t_exact) < 1e-8
     assert len(blind.events) == 0 or abs(blind.events.time[0] - t_exact) > 1e-3
 
 
@@ -120,3 +124,20 @@ def test_arc_accessors_are_consistent():
     h = 1e-6
     fd = (arc.weights(t + h) - arc.weights(t - h)) / (2 * h)
     assert np.allclose(arc.weight_rates(t), fd, atol=1e-4)
+
+
+def test_shallow_excursion_between_samples_is_caught_exactly():
+    """A leader guard that leaves the band by only 1e-4 delta for a few ms inside one long
+    SETC step: found by the exact extremum check of the step polynomial (found by review:
+    sub-sampling alone missed it and skipped two events)."""
+    net = hoc.Network(2, [(0, 1)], leaders=[0])
+    cmd = hoc.SmoothStep(start_level=0.0, end_level=1.0, t_start=0.0, duration=10.0)
+    a = 0.27895521549932817  # chosen so that min_t a int_0^t (c - 0.1) = -delta (1 + 1e-4)
+    aut = hoc.HybridAutomaton(net, cmd, hoc.StaticCoupling(a), 0.05)
+    arc = hoc.simulate_continuous(aut, [0.1, 0.1], 10.0)
+    assert len(arc.events) == 16
+    assert arc.events.node[0] == 0 and abs(arc.events.time[0] - 2.44772875) < 1e-6
+    assert arc.stats["exact_checks"] > 0
+    from hybrid_oc.testing import check_guard_invariant
+
+    check_guard_invariant(arc, n_points=100_000, tol=1e-9)

@@ -65,6 +65,6 @@ def test_sampled_metrics_converge_on_setc():
 
 
 def test_sampled_engine_reports_euler_instability():
-    arc = hoc.simulate("ex1-petc-0.2-3", horizon=2.0, engine="sampled", Ts=4.5e-3)
+    arc = hoc.simulate("ex1-petc-0.2-3", horizon=2.0, engine="sampled", Ts=5e-3)
     assert arc.termination is hoc.TerminationCause.STATE_NOT_FINITE
     assert "Ts" in arc.message

@@ -9,7 +9,7 @@ import pytest
 
 import hybrid_oc as hoc
 from hybrid_oc.cli import main
-from hybrid_oc.errors import ConfigError
+from hybrid_oc.errors import ConfigError, ScenarioError
 
 GOOD = """
 name = "tiny"
@@ -122,3 +122,26 @@ def test_cli_sampled_engine_and_errors(tmp_path, capsys):
 def test_console_script_is_installed():
     r = subprocess.run([sys.executable, "-m", "hybrid_oc.cli", "list"], capture_output=True, text=True)
     assert r.returncode == 0 and "ex2-petc-0.3-18" in r.stdout
+
+
+def test_review_findings_are_rejected_clearly(tmp_path):
+    from hybrid_oc.scenarios import scenario_from_dict
+
+    with pytest.raises(ScenarioError, match="integer node labels"):
+        scenario_from_dict({"network": {"edges": [[0, 1.7], [1, 2]], "leaders": [0]}, "x0": [0, 1, 2]})
+    with pytest.raises(ConfigError, match="divide the horizon"):
+        hoc.simulate("ex1-setc-a1", engine="sampled", horizon=1.0, Ts=0.6)
+    with pytest.raises(ConfigError, match="delta"):
+        hoc.get_scenario("ex1-setc-a1").with_overrides(delta=True)
+    with pytest.raises(ConfigError, match="a_min"):
+        hoc.OrchestratedCoupling(a_min=5.0, a_max=1.0)
+    with pytest.raises(ConfigError, match="edges"):
+        hoc.Network(4, [(0, 1), (2, 3)], leaders=[0])
+
+
+def test_cli_forwards_Ts_when_the_file_selects_the_sampled_engine(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(GOOD.replace('kind = "continuous"\nrtol = 1e-9', 'kind = "sampled"'))
+    assert main(["run", str(p), "--Ts", "0.002", "--out", str(tmp_path / "o")]) == 0
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert doc["options"]["Ts"] == 0.002 and doc["metrics"]["Ts"] == 0.002

@@ -65,7 +65,11 @@ class ContinuousOptions:
         tolerance but not the dense output between step ends (measured: weights 2.5e-6
         outside their box with unbounded steps, 2e-13 with the default).
     n_sub : int
-        Interior guard samples per step (double-crossing protection).
+        Interior guard samples per step.
+    exact_guard : bool
+        Check exactly, on the step polynomial, every node whose guard could leave the
+        band and return between two samples according to the speed bound (default on;
+        off only to show what sampling alone misses).
     tie_tol : float
         Roots within this many seconds of the earliest are one simultaneous jump.
     guard_tol : float
@@ -86,6 +90,7 @@ class ContinuousOptions:
     atol: float = 1e-12
     max_step: float | None = None
     n_sub: int = 8
+    exact_guard: bool = True
     tie_tol: float = 1e-10
     guard_tol: float = 1e-12
     root_xtol: float = 1e-14
@@ -100,7 +105,7 @@ class ContinuousOptions:
         names = ("rtol", "atol", "tie_tol", "root_xtol", "zeno_window")
         for name in (*names, *(("max_step",) if self.max_step is not None else ())):
             v = getattr(self, name)
-            if not isinstance(v, int | float) or math.isnan(v) or v <= 0:
+            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or v <= 0:
                 raise ConfigError(f"`{name}` must be > 0 (got {v!r}).")
         if not isinstance(self.guard_tol, int | float) or not (self.guard_tol >= 0):
             raise ConfigError(f"`guard_tol` must be >= 0 (got {self.guard_tol!r}).")
@@ -150,6 +155,87 @@ def _rows_at(dense: Any, n: int, ts: np.ndarray) -> np.ndarray:
     Q = dense.Q[:n]
     p = np.cumprod(np.tile(x, (Q.shape[1], 1)), axis=0)
     return (dense.h * (Q @ p)).T + dense.y_old[:n]
+
+
+# Chebyshev nodes on [0, 1] and the inverse Vandermonde matrix that turns 8 samples of a
+# step interpolant (degree <= 7 for DOP853, RK45, RK23) into power-basis coefficients.
+_CHEB = (1.0 - np.cos(np.pi * (np.arange(8) + 0.5) / 8)) / 2
+_VINV = np.linalg.inv(np.vander(_CHEB, 8, increasing=True))
+# Values at the same nodes -> Bernstein coefficients on [0, 1]; a polynomial lies in the
+# convex hull of its Bernstein coefficients, which gives a cheap rigorous "no crossing".
+_BINV = np.linalg.inv(
+    np.array([[math.comb(7, k) * x**k * (1 - x) ** (7 - k) for k in range(8)] for x in _CHEB])
+)
+_POW = np.arange(8)
+
+
+def _crossing_brackets(
+    dense: Any,
+    n: int,
+    xs: np.ndarray,
+    delta: float,
+    speed: np.ndarray,
+    sub: np.ndarray,
+    stats: dict,
+    exact: bool = True,
+) -> list[tuple[int, float, float, float]]:
+    """Brackets ``(node, lo, hi, sign)`` of every node's first guard crossing in a step.
+
+    1. The ``x`` rows of the interpolant are sampled at ``sub`` (including both ends);
+       a node whose guard ``|x_i - xs_i| - delta`` is ``>= 0`` at a sample has its
+       first crossing bracketed by that sample and the one before.
+    2. A node whose guard could rise to zero *between* two samples and fall back, by
+       the speed bound ``U_i >= |x_i'|`` (``m_a + m_b < U_i (s_b - s_a)`` for the
+       margins ``m = -g`` at consecutive samples), is checked exactly: its row of the
+       interpolant is a polynomial of degree <= 7, whose extrema (roots of the
+       derivative) say whether and where it leaves the band. This is what makes a
+       double crossing inside a step impossible to miss (relative to the interpolant).
+    """
+    t_old, h = dense.t_old, dense.t - dense.t_old
+    ts = t_old + h * sub
+    ts[-1] = dense.t
+    X = _rows_at(dense, n, ts)
+    D = X - xs
+    G = np.abs(D) - delta
+    hit = G >= 0
+    first = np.where(hit.any(axis=0), hit.argmax(axis=0), sub.size)
+    out: list[tuple[int, float, float, float]] = []
+    for i in np.flatnonzero(first < sub.size):
+        k = int(first[i])
+        out.append((int(i), float(ts[max(k - 1, 0)]), float(ts[k]), 1.0 if D[k, i] >= 0 else -1.0))
+    if not exact:
+        return out
+    # Excursions between samples (before each node's first sampled hit).
+    pair = -(G[:-1] + G[1:])  # m_a + m_b
+    reach = 1.1 * speed * (h * np.diff(sub))[:, None]
+    before = np.arange(1, sub.size)[:, None] < first[None, :]
+    suspect = np.flatnonzero(((pair < reach) & before).any(axis=0))
+    if suspect.size == 0:
+        return out
+    stats["exact_checks"] = stats.get("exact_checks", 0) + int(suspect.size)
+    coef = _VINV @ _rows_at(dense, n, t_old + h * _CHEB)[:, suspect]  # (8, k), increasing powers
+    coef[0] -= xs[suspect]
+    # Region to certify: up to the sample before the node's first sampled hit (the hit's
+    # own bracket is solved by brentq), or the whole step.
+    s_end = np.where(first[suspect] < sub.size, sub[np.maximum(first[suspect] - 1, 0)], 1.0)
+    # Bernstein hull of p - xs on [0, s_end]: inside (-delta, delta) means no crossing.
+    vals = np.einsum("jkq,kq->jq", (_CHEB[:, None] * s_end[None, :])[:, None, :] ** _POW[None, :, None], coef)
+    unsafe = np.flatnonzero(np.abs(_BINV @ vals).max(axis=0) >= delta)
+    found = {b[0]: b for b in out}
+    for q in unsafe:
+        i = int(suspect[q])
+        c = coef[:, q]
+        crit = np.roots((c[1:] * _POW[1:])[::-1])
+        crit = np.sort(crit.real[(np.abs(crit.imag) < 1e-9) & (crit.real > 0) & (crit.real < s_end[q])])
+        pts = np.concatenate([[0.0], crit, [s_end[q]]])
+        vals_q = np.polynomial.polynomial.polyval(pts, c)
+        over = np.flatnonzero(np.abs(vals_q) >= delta)
+        if over.size == 0 or over[0] == 0:
+            continue
+        j = int(over[0])
+        lo, hi = float(t_old + h * pts[j - 1]), float(t_old + h * pts[j])
+        found[i] = (i, lo, hi, 1.0 if vals_q[j] >= 0 else -1.0)
+    return sorted(found.values())
 
 
 def simulate_continuous(
@@ -264,12 +350,13 @@ def simulate_continuous(
     if max_step is None:
         max_step = 3.0 / max(law.zeta1, law.zeta2, law.psi) if dynamic else math.inf
     start_wall = _time.perf_counter()
-    sub = np.linspace(0.0, 1.0, opts.n_sub + 2)[1:]
+    sub = np.linspace(0.0, 1.0, opts.n_sub + 2)
 
     while t < T and cause is TerminationCause.T_REACHED_END:
         t_bound = float(breakpoints[np.searchsorted(breakpoints, t, side="right")])
         first = None if h_prev is None else min(h_prev, t_bound - t)
         c_seg = cmd.segment(t)
+        speed = aut.speed_bound(disc, y[:S])
         solver = solver_cls(
             rhs,
             t,
@@ -294,12 +381,8 @@ def simulate_continuous(
                 message = f"The state became non-finite at t = {t_new!r}."
                 break
             dense = solver.dense_output()
-            ts = t_old + (t_new - t_old) * sub
-            ts[-1] = t_new
-            X = _rows_at(dense, n, ts)
-            G = np.abs(X - xs) - delta
-            hit_rows = np.flatnonzero((G >= 0).any(axis=1))
-            if hit_rows.size == 0:
+            brackets = _crossing_brackets(dense, n, xs, delta, speed, sub, stats, opts.exact_guard)
+            if not brackets:
                 if opts.store:
                     traj.append(dense, t_new)
                 h_prev = t_new - t_old
@@ -307,21 +390,21 @@ def simulate_continuous(
                     t, y = t_new, solver.y.copy()
                     break
                 continue
-            k = int(hit_rows[0])
-            lo = t_old if k == 0 else float(ts[k - 1])
-            hi = float(ts[k])
-            crossing = np.flatnonzero(G[k] >= 0)
+            # Only brackets that can hold the earliest root (or tie with it) are solved.
+            min_hi = min(b[2] for b in brackets)
+            brackets = [b for b in brackets if b[1] <= min_hi + opts.tie_tol]
+            crossing = np.array([b[0] for b in brackets], dtype=np.int64)
             roots = np.empty(crossing.size)
-            for q, i in enumerate(crossing):
-                fi = _row_interp(dense, int(i))
-                sgn = 1.0 if X[k, i] - xs[i] >= 0 else -1.0
+            for q, (i, lo, hi, sgn) in enumerate(brackets):
+                fi = _row_interp(dense, i)
 
                 def g(tt: float, fi=fi, sgn=sgn, i=i) -> float:
                     return sgn * (fi(tt) - xs[i]) - delta
 
-                g_lo = g(lo)
-                if g_lo >= 0:
+                if g(lo) >= 0:
                     roots[q] = lo
+                elif g(hi) < 0:  # the two evaluation paths disagree by an ulp at a graze
+                    roots[q] = hi
                 else:
                     roots[q] = brentq(g, lo, hi, xtol=opts.root_xtol, rtol=4 * np.finfo(float).eps)
                     stats["root_solves"] += 1

@@ -67,8 +67,10 @@ def simulate_sampled(
         raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
     Ts = opts.Ts
     M = int(round(T / Ts))
-    if M < 1:
-        raise ConfigError(f"`Ts` must be smaller than the horizon (got Ts={Ts!r}, T={T!r}).")
+    if M < 1 or not math.isclose(M * Ts, T, rel_tol=1e-9, abs_tol=1e-12):
+        raise ConfigError(
+            f"`Ts` must divide the horizon into a whole number of samples (got Ts={Ts!r}, T={T!r})."
+        )
     aut = automaton
     n = aut.n
     y, disc = aut.initial_state(x0)
@@ -88,44 +90,42 @@ def simulate_sampled(
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     start_wall = _time.perf_counter()
     k_end = M
-    errstate = np.errstate(over="ignore", invalid="ignore")  # blow-up -> STATE_NOT_FINITE
-    errstate.__enter__()
-    for k in range(M):
-        t = float(tk[k])
-        x = y[:n]
-        nodes = np.flatnonzero(np.abs(x - disc.xs) >= aut.delta)
-        if nodes.size:
-            u_pre = aut.control(t, y, disc)
-            n_jumps += 1
-            for i in nodes:
-                ev_t.append(t)
-                ev_i.append(int(i))
-                ev_j.append(n_jumps)
-                ev_s.append(float(u_pre[i]))
-                ev_x.append(float(x[i]))
-            aut.jump(y, disc, nodes, in_place=True)
-        Y[k] = y
-        dy = aut.flow(t, y, disc)
-        u = dy[:n]
-        effort += Ts * float(u @ u)
-        sq_err += 0.5 * Ts * ((disc.xs - c_gl[k, 0]) ** 2 + (disc.xs - c_gl[k, 1]) ** 2)
-        y = y + Ts * dy
-        if not np.all(np.isfinite(y)):
-            cause = TerminationCause.STATE_NOT_FINITE
-            message = f"The state became non-finite at t = {t + Ts!r}; reduce `Ts`."
-            k_end = k + 1
-            break
-        if len(ev_t) >= opts.max_events:
-            cause = TerminationCause.EVENT_BUDGET_EXHAUSTED
-            message = (
-                f"The event budget max_events={opts.max_events} was used up at t = {t!r}. "
-                "Increase `max_events`."
-            )
-            k_end = k + 1
-            break
-        if progress is not None and k % 1000 == 0:
-            progress(t, len(ev_t))
-    errstate.__exit__(None, None, None)
+    with np.errstate(over="ignore", invalid="ignore"):  # blow-up -> STATE_NOT_FINITE
+        for k in range(M):
+            t = float(tk[k])
+            x = y[:n]
+            nodes = np.flatnonzero(np.abs(x - disc.xs) >= aut.delta)
+            if nodes.size:
+                u_pre = aut.control(t, y, disc)
+                n_jumps += 1
+                for i in nodes:
+                    ev_t.append(t)
+                    ev_i.append(int(i))
+                    ev_j.append(n_jumps)
+                    ev_s.append(float(u_pre[i]))
+                    ev_x.append(float(x[i]))
+                aut.jump(y, disc, nodes, in_place=True)
+            Y[k] = y
+            dy = aut.flow(t, y, disc)
+            u = dy[:n]
+            effort += Ts * float(u @ u)
+            sq_err += 0.5 * Ts * ((disc.xs - c_gl[k, 0]) ** 2 + (disc.xs - c_gl[k, 1]) ** 2)
+            y = y + Ts * dy
+            if not np.all(np.isfinite(y)):
+                cause = TerminationCause.STATE_NOT_FINITE
+                message = f"The state became non-finite at t = {t + Ts!r}; reduce `Ts`."
+                k_end = k + 1
+                break
+            if len(ev_t) >= opts.max_events:
+                cause = TerminationCause.EVENT_BUDGET_EXHAUSTED
+                message = (
+                    f"The event budget max_events={opts.max_events} was used up at t = {t!r}. "
+                    "Increase `max_events`."
+                )
+                k_end = k + 1
+                break
+            if progress is not None and k % 1000 == 0:
+                progress(t, len(ev_t))
     Y[k_end] = y
     stats = {
         "steps": k_end,
