@@ -11,17 +11,25 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import Any
 
 import numpy as np
 
 from hybrid_oc.errors import ConfigError
 
-__all__ = ["ConditionCheck", "Evidence", "ResultMixin", "format_rows", "to_jsonable"]
+__all__ = [
+    "CHECK_HEADER",
+    "ConditionCheck",
+    "Evidence",
+    "ResultMixin",
+    "format_checks",
+    "format_rows",
+    "to_jsonable",
+]
 
 
-class Evidence(str, Enum):
+class Evidence(StrEnum):
     """How strong a number is.
 
     ``CERTIFIED``: proved for every admissible weight (or every time) up to

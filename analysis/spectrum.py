@@ -399,8 +399,7 @@ class SpectrumTrace(ResultMixin):
                 0.0,
                 evidence=Evidence.SAMPLED,
                 equation="Theorem 1 (ii)",
-                detail=f"min over samples of min Re lambda(F(t)) at t = {self.t_sigma_s:.6g} "
-                f"({self.solver})",
+                detail=f"min over samples of min Re lambda(F(t)) at t = {self.t_sigma_s:.6g} ({self.solver})",
             ),
         ]
         gap = float(np.max(self.cw_lo - self.min_re))
@@ -521,8 +520,7 @@ def spectrum_along(
     W = check_weights(network, weights)
     if W.ndim != 2 or W.shape[0] != t.size:
         raise ConfigError(
-            f"`weights` must have shape ({t.size}, {network.m}) to match `times` "
-            f"(got {W.shape})."
+            f"`weights` must have shape ({t.size}, {network.m}) to match `times` (got {W.shape})."
         )
     if solver not in ("auto", "dense", "sparse"):
         raise ConfigError(f"`solver` must be 'auto', 'dense' or 'sparse' (got {solver!r}).")

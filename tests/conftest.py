@@ -2,6 +2,10 @@
 
 import os
 
+# Small dense matrices (4x4 expm, eigvals) run 100x slower with multithreaded OpenBLAS on
+# a loaded 2-core machine; the library's hot paths are single-threaded anyway.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
