@@ -9,6 +9,9 @@ weights of leaders (Remark 3) and single-neighbour followers (Remark 4). Every e
 
 Readings settled by MODEL.md (each a documented option where marked *variant*):
 
+* ``data_recording`` / ``inner_triggering`` are violated when a difference exceeds the
+  threshold by more than a relative ``THRESHOLD_RTOL = 1e-9`` (exact ties hold: see
+  :data:`THRESHOLD_RTOL`);
 * the jump map runs in MODEL.md's order: update ``xs``; recompute ``R`` and ``A`` from
   the new ``xs``; count broadcasts into recording nodes; reset counts and exclusions
   of non-recording nodes; then the gamma targets;
@@ -347,6 +350,15 @@ class DiscreteState:
         )
 
 
+#: Relative tolerance of the ``data_recording`` and ``inner_triggering`` tests: a
+#: difference counts as a violation only when ``|xs_m - xs_j| > delta (1 + THRESHOLD_RTOL)``
+#: (likewise for ``eps``). Broadcasts move ``xs_i`` by exactly ``delta``, so from initial
+#: states on a ``delta`` lattice (the paper's examples) differences sit *exactly* on the
+#: threshold; without the tolerance the last bit of round-off would decide them, and the
+#: engines would disagree. An exact tie therefore counts as "holds" (not violated).
+THRESHOLD_RTOL = 1e-9
+
+
 def _row_edges(network: Network, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Out-edges of sorted ``rows`` in CSR order, and the start offset of each row."""
     starts = network.indptr[rows]
@@ -371,8 +383,8 @@ def _update_rows(
     edges, offsets = _row_edges(network, rows)
     src, dst = network.src[edges], network.dst[edges]
     diff = np.abs(state.xs[src] - state.xs[dst])
-    rec = np.maximum.reduceat(diff > delta, offsets)
-    act = np.maximum.reduceat(diff > law.eps, offsets)
+    rec = np.maximum.reduceat(diff > delta * (1 + THRESHOLD_RTOL), offsets)
+    act = np.maximum.reduceat(diff > law.eps * (1 + THRESHOLD_RTOL), offsets)
     state.recording[rows] = rec
     state.active[rows] = act
     rec_e = state.recording[src]

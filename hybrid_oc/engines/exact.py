@@ -24,17 +24,22 @@ re-anchoring time), never around ``t = 0``.
 Event location (the guard ``|x_i - xs_i| = delta`` of ``outer_event_rule``)
 --------------------------------------------------------------------------
 Per node, from a point ``s`` already certified crossing-free, with ``e = x_i - xs_i``,
-``v = u_i(s)`` and ``B2 >= max |u_i'|`` on a trial interval ``[s, s + h]`` (a sum of
-``|coef| * max |basis'|``, each basis term being unimodal):
+``v = u_i(s)``, ``h_N = (distance to the boundary e moves towards) / |v|`` and
+``B2 >= max |u_i'|`` on ``[s, s + 1.25 h_N]`` (a sum of ``|coef| * max |basis'|``, each
+basis term being unimodal: a local, much tighter form of the global
+``HybridAutomaton.speed_bound``):
 
-* if ``|v| > B2 h``, ``u_i`` keeps its sign, ``e`` is monotone on the interval and the
-  crossing (of the boundary it moves towards) is in it iff the end point is past the
-  boundary: then a safeguarded Newton iteration (the derivative ``u_i`` is exact) in the
-  bracket gives the first and only crossing;
+* if ``|v| > B2 * 1.25 h_N``, ``u_i`` keeps its sign there and ``e`` is monotone: the
+  Newton point ``s + h_N`` is either past the boundary (a bracket of the first and only
+  crossing, refined by safeguarded Newton on the exact derivative ``u_i``) or short of
+  it (no crossing up to it: advance, which converges quadratically);
 * otherwise a *safe step*: no crossing while ``|e| + |v| h + B2 h^2 / 2 < delta``.
 
-It never steps past the first crossing. A prediction that needs more than
-``ExactOptions.budget`` steps is stored as a *check* entry and resumed when popped.
+It never steps past the first crossing. A node whose closed form is affine (SETC
+followers, settled weights) gets its crossing in closed form. A prediction that needs
+more than ``ExactOptions.budget`` steps is parked as a *check* entry and resumed when
+popped. Terms whose contribution to ``x_i`` and ``u_i`` stays below ``1e-18 delta`` for
+all ``s >= 0`` are dropped from the scalar hot loop.
 
 Queue and invalidation
 ----------------------
@@ -325,13 +330,24 @@ class _CommandEP:
             )
         self.cmd = cmd
         self.basis = _Basis(self.keys)
+        self._starts: dict[int, tuple[float, np.ndarray]] = {}
 
     def coef(self, t0: float) -> tuple[np.ndarray, float]:
         """``(C, t_end)``: ``c(t) = C . basis(t - t0)`` on ``[t0, t_end)``."""
         cmd = self.cmd
         if isinstance(cmd, Constant):
             return np.array([cmd.level]), math.inf
-        s, z, _tau, t_end = cmd.local_expansion(t0)
+        # filter deviations at the start of the half period (public closed form, cached),
+        # propagated to t0 by the same closed form
+        k = max(math.floor(t0 / cmd.half), 0)
+        if k not in self._starts:
+            s_k, z_k, _tau, _ = cmd.local_expansion(k * cmd.half)
+            self._starts[k] = (s_k, z_k)
+        s, zk = self._starts[k]
+        r = (t0 - k * cmd.half) / cmd.tau
+        e = math.exp(-r)
+        z = (zk[0] * e, (zk[1] + zk[0] * r) * e, (zk[2] + zk[1] * r + zk[0] * r * r / 2) * e)
+        t_end = (k + 1) * cmd.half
         mu = self.mu
         C = np.zeros(4)
         C[self.basis.index[(0.0, 0)]] = s
@@ -517,6 +533,11 @@ class _Machine:
         else:
             self.dyn_edges = np.empty(0, dtype=np.int64)
         self.lam_min = float(self.abasis.lam[self.abasis.pos].min()) if self.abasis.pos.any() else math.inf
+        ab = self.abasis
+        with np.errstate(divide="ignore", invalid="ignore"):
+            peak = np.where(ab.pos, (ab.pw / np.where(ab.pos, ab.lam, 1.0)) ** ab.pw * np.exp(-ab.pw), 0.0)
+        self.a_peak_pos = peak  # max_s b_q(s) of the decaying terms (0 for constants)
+        self.a_const = (~ab.pos & (ab.pw == 0)).astype(float)  # selects the constant term
 
     def _edge_alpha(self, E: np.ndarray) -> np.ndarray:
         kind = self.edge_kind[E].copy()
@@ -640,6 +661,13 @@ class _Machine:
                 continue
             d = A[chosen] - A[r]
             if np.abs(d).max() <= 1e-14 * scale:
+                continue
+            # cheap exclusion: d = c0 + sum_q d_q b_q(s) with b_q >= 0 on s >= 0, so
+            # d >= c0 + (sum of the negative transients' peaks): no sign change if that
+            # bound is positive, or if no term at all is negative (d >= 0, touches only)
+            c0 = float(d @ self.a_const)
+            neg = float(np.minimum(d * self.a_peak_pos, 0.0).sum())
+            if c0 + neg > 0.0 or (neg == 0.0 and c0 >= 0.0):
                 continue
             groups: dict[float, np.ndarray] = {}
             for q, (lam, p) in enumerate(ab.keys):
@@ -787,12 +815,19 @@ class _Machine:
             hb = min(1.25 * hn, s_end - s)
             B2 = self._bound(i, s, s + hb)
             if av > B2 * hb:
-                e2, v2 = self._eval(i, s + hb)
-                if sig * e2 >= delta:
-                    root = self._newton(i, s, s + hb, sig, e, v)
+                # e is monotone on [s, s + hb]: a (certified) Newton step towards the
+                # boundary; past it -> bracket, short of it -> no crossing up to there
+                s_try = s + min(hn, hb)
+                if not (s_try > s):
+                    self._push(ta + s, _CROSS, i)
+                    return
+                e2, v2 = self._eval(i, s_try)
+                f2 = sig * e2 - delta
+                if f2 >= 0:
+                    root = self._newton(i, s, s_try, sig, f2, sig * v2)
                     self._push(ta + root, _CROSS, i)
                     return
-                s, e, v = s + hb, e2, v2
+                s, e, v = s_try, e2, v2
                 continue
             st["safe_steps"] += 1
             g = delta - abs(e)
@@ -811,32 +846,40 @@ class _Machine:
             e, v = self._eval(i, s)
         self._push(ta + s, _CHECK, i)
 
-    def _newton(self, i: int, lo: float, hi: float, sig: float, e: float, v: float) -> float:
-        """Root of ``sig (x_i - xs_i) = delta`` in a bracket where it is monotone."""
+    def _newton(self, i: int, lo: float, hi: float, sig: float, f_hi: float, fp_hi: float) -> float:
+        """Root of ``f = sig (x_i - xs_i) - delta`` in ``[lo, hi]``, where ``f`` is increasing.
+
+        ``f(lo) < 0 <= f(hi) = f_hi`` (slope ``fp_hi``). Newton steps from the latest point;
+        a step that leaves the bracket is replaced by a Newton step from the upper end, then
+        by bisection: the bracket always holds the root.
+        """
         st = self.stats
         st["root_solves"] += 1
         delta = self.delta
-        ta = self.ta[i]
-        xtol = self.opts.root_xtol + 4 * np.finfo(float).eps * abs(ta + hi)
-        s = lo + (delta - sig * e) / abs(v)
+        xtol = self.opts.root_xtol + 4 * np.finfo(float).eps * abs(self.ta[i] + hi)
+        if fp_hi > 0 and f_hi <= fp_hi * xtol:
+            return hi
+        s = hi - f_hi / fp_hi if fp_hi > 0 else 0.5 * (lo + hi)
         if not (lo < s < hi):
             s = 0.5 * (lo + hi)
         for _ in range(100):
             st["newton_iterations"] += 1
             ee, vv = self._eval(i, s)
             f = sig * ee - delta
+            fp = sig * vv
             if f == 0.0:
                 return s
             if f < 0:
                 lo = s
             else:
-                hi = s
-            fp = sig * vv
+                hi, f_hi, fp_hi = s, f, fp
             s_new = s - f / fp if fp > 0 else 0.5 * (lo + hi)
             if not (lo < s_new < hi):
-                s_new = 0.5 * (lo + hi)
+                s_new = hi - f_hi / fp_hi if fp_hi > 0 else 0.5 * (lo + hi)
+                if not (lo < s_new < hi):
+                    s_new = 0.5 * (lo + hi)
             if abs(s_new - s) <= xtol or hi - lo <= xtol:
-                return hi if f < 0 and abs(s_new - s) > xtol else s_new
+                return min(max(s_new, lo), hi)
             s = s_new
         return s
 
@@ -848,13 +891,18 @@ class _Machine:
         net = self.net
         disc = self.disc
         xv = self.x_at(nodes, t) if values is None else values
-        slopes = self.u_at(nodes, t) if self.predict_on else np.zeros(nodes.size)
+        if self.predict_on:
+            ta = self.ta
+            slopes = np.array([self._eval(i, t - ta[i])[1] for i in nodes.tolist()])
+        else:
+            slopes = np.zeros(nodes.size)
         E0, _ = self._rows(nodes)
         R = np.union1d(nodes, net.dst[E0])
         if self.law.dynamic:
             ER, _ = self._rows(R)
             ER = ER[self.edge_kind[ER] == 0]
-            self._reanchor_edges(ER, t)
+            # states at t with the old targets; the coefficients follow the new ones below
+            self._edge_state(ER[self.te[ER] != t], t)
             act_old = disc.active[R].copy()
             low_old = disc.low[ER].copy()
         apply_broadcasts(net, self.law, self.delta, disc, nodes, xv, in_place=True)
@@ -1065,12 +1113,17 @@ def simulate_exact(
     jump_times: list[float] = []
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     tie = opts.tie_tol
+    compact_at = 8 * n + 4096
     t = 0.0
     try:
         while True:
             t_sw = switches[k_sw] if k_sw < len(switches) else T
             while heap and heap[0][4] != version[heap[0][3]]:
                 heapq.heappop(heap)
+            if len(heap) > compact_at:
+                # drop stale predictions (superseded versions): the queue stays O(n)
+                heap[:] = [h for h in heap if h[4] == version[h[3]]]
+                heapq.heapify(heap)
             if not heap or heap[0][0] >= t_sw:
                 if t_sw >= T:
                     break

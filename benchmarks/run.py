@@ -1,0 +1,333 @@
+"""Benchmarks of the engines (not part of the test run).
+
+One command (from the repository root)::
+
+    python -m benchmarks.run                 # everything, writes benchmarks/results.{csv,md}
+    python -m benchmarks.run --quick         # short horizons, a smoke run of the script
+
+Sections (all measured in the same invocation, one process per scaling run):
+
+1. ``table``: every Table 1 and 2 configuration (paper ``x0``, ``T = 40 s``) and the same
+   configuration with ``x0`` moved off the ``delta``-lattice (``+off``, where the event
+   sequence is not decided by round-off, see tests/test_exact_engine.py), for the engines
+   ``continuous``, ``sampled`` (paper ``x0`` only), ``exact`` and the naive baseline
+   (``benchmarks/naive_baseline.py``): CPU and wall time, events, events per CPU second,
+   right-hand-side evaluations (exact engine: closed-form evaluations), speed-up over the
+   naive baseline (CPU time ratio, same run) and whether the event counts agree with it;
+2. ``scaling``: ``networkx.connected_watts_strogatz_graph(n, 4, 0.1, seed=0)``, leader 0,
+   canonical command, PETC ``a_min = 0.3, a_max = 18, eps = 0.08``, ``delta = 0.05``,
+   ``x0 ~ U[-1, 1]`` (``numpy.random.default_rng(0)``), ``T = 20 s``: CPU and wall time,
+   events, CPU cost per event and peak resident memory (``ru_maxrss`` of a fresh process;
+   the bare interpreter with numpy/scipy is reported as ``baseline_rss``) for the exact
+   engine at ``n = 10 ... 10000`` and the continuous engine where it stays affordable
+   (``n <= 100`` at ``T = 20 s``; ``n = 1000`` on a shortened horizon, with the exact
+   engine on the same horizon for the ratio). The scaling processes run on a second core
+   while section 1 runs.
+
+Times: CPU time (``time.process_time`` / ``getrusage``) is the figure of merit because the
+benchmark machine may be shared; wall time is reported alongside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+FIELDS = [
+    "section",
+    "config",
+    "engine",
+    "n",
+    "horizon",
+    "cpu_time_s",
+    "wall_time_s",
+    "events",
+    "events_per_s",
+    "rhs_evaluations",
+    "us_per_event",
+    "speedup_vs_naive",
+    "events_equal_naive",
+    "peak_rss_mib",
+    "note",
+]
+OFFSETS = np.array([0.0123, -0.0271, 0.0317, -0.0059, 0.0213, -0.0143])
+
+
+# --------------------------------------------------------------------------- section 1
+def _run_engine(name: str, engine: str, horizon: float, x0: np.ndarray | None) -> dict[str, Any]:
+    import hybrid_oc
+    from benchmarks.naive_baseline import simulate_naive
+
+    sc = hybrid_oc.get_scenario(name)
+    x = sc.x0 if x0 is None else x0
+    c0 = time.process_time()
+    if engine == "naive":
+        r = simulate_naive(sc.automaton(), x, horizon)
+        return {
+            "wall": r["wall_time"],
+            "cpu": time.process_time() - c0,
+            "events": r["events"],
+            "rhs": r["rhs_evaluations"],
+        }
+    t0 = time.perf_counter()
+    arc = hybrid_oc.simulate(name, engine=engine, horizon=horizon, x0=x)
+    wall = time.perf_counter() - t0
+    rhs = arc.stats.get("rhs_evaluations", arc.stats.get("closed_form_evaluations", 0))
+    return {"wall": wall, "cpu": time.process_time() - c0, "events": len(arc.events), "rhs": rhs}
+
+
+def table_section(horizon: float) -> list[dict[str, Any]]:
+    from hybrid_oc.scenarios import TABLE1, TABLE2, get_scenario
+
+    rows = []
+    for name in [*TABLE1, *TABLE2]:
+        for shifted in (False, True):
+            sc = get_scenario(name)
+            x0 = sc.x0 + OFFSETS[: sc.x0.size] if shifted else None
+            label = name + ("+off" if shifted else "")
+            engines = (
+                ("naive", "continuous", "exact") if shifted else ("naive", "continuous", "sampled", "exact")
+            )
+            res = {}
+            for engine in engines:
+                res[engine] = _run_engine(name, engine, horizon, x0)
+                r = res[engine]
+                print(
+                    f"{label:22s} {engine:10s} cpu {r['cpu']:8.3f} s wall {r['wall']:8.3f} s "
+                    f"{r['events']:6d} events",
+                    flush=True,
+                )
+            naive = res["naive"]
+            for engine, r in res.items():
+                rows.append(
+                    {
+                        "section": "table",
+                        "config": label,
+                        "engine": engine,
+                        "n": sc.network.n,
+                        "horizon": horizon,
+                        "cpu_time_s": r["cpu"],
+                        "wall_time_s": r["wall"],
+                        "events": r["events"],
+                        "events_per_s": r["events"] / r["cpu"],
+                        "rhs_evaluations": r["rhs"],
+                        "us_per_event": 1e6 * r["cpu"] / max(r["events"], 1),
+                        "speedup_vs_naive": naive["cpu"] / r["cpu"],
+                        "events_equal_naive": r["events"] == naive["events"],
+                        "peak_rss_mib": "",
+                        "note": "x0 off the delta-lattice" if shifted else "paper x0 (delta-lattice)",
+                    }
+                )
+    return rows
+
+
+# --------------------------------------------------------------------------- section 2
+def scaling_child(engine: str, n: int, horizon: float) -> dict[str, Any]:
+    """One scaling run in this (fresh) process; prints a JSON line."""
+    import networkx as nx
+
+    from hybrid_oc.automaton import HybridAutomaton
+    from hybrid_oc.command import FilteredSquareWave
+    from hybrid_oc.coupling import OrchestratedCoupling
+    from hybrid_oc.engines.continuous import simulate_continuous
+    from hybrid_oc.engines.exact import simulate_exact
+    from hybrid_oc.network import Network
+
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    g = nx.connected_watts_strogatz_graph(n, 4, 0.1, seed=0)
+    net = Network(n, list(g.edges()), leaders=(0,))
+    law = OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08)
+    aut = HybridAutomaton(net, FilteredSquareWave(), law, 0.05)
+    x0 = np.random.default_rng(0).uniform(-1.0, 1.0, n)
+    run = simulate_exact if engine == "exact" else simulate_continuous
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    t0 = time.perf_counter()
+    arc = run(aut, x0, horizon)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
+    peak = r1.ru_maxrss / 1024
+    out = {
+        "engine": engine,
+        "n": n,
+        "horizon": horizon,
+        "wall": wall,
+        "cpu": cpu,
+        "events": len(arc.events),
+        "rhs": arc.stats.get("rhs_evaluations", 0),
+        "peak_rss_mib": peak,
+        "baseline_rss_mib": base,
+        "termination": arc.termination.name,
+        "stats": {k: v for k, v in arc.stats.items() if isinstance(v, int | float)},
+    }
+    print("RESULT " + json.dumps(out), flush=True)
+    return out
+
+
+def _spawn(engine: str, n: int, horizon: float, timeout: float) -> dict[str, Any] | None:
+    cmd = [sys.executable, "-m", "benchmarks.run", "--child", engine, str(n), str(horizon)]
+    print(f"scaling {engine} n={n} T={horizon} ...", flush=True)
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=HERE.parent)
+    except subprocess.TimeoutExpired:
+        print(f"  {engine} n={n}: timeout after {timeout:.0f} s", flush=True)
+        return None
+    for line in p.stdout.splitlines():
+        if line.startswith("RESULT "):
+            r = json.loads(line[7:])
+            print(
+                f"  {engine} n={n} T={horizon}: cpu {r['cpu']:.2f} s wall {r['wall']:.2f} s, "
+                f"{r['events']} events, peak {r['peak_rss_mib']:.0f} MiB",
+                flush=True,
+            )
+            return r
+    print(p.stderr[-2000:], flush=True)
+    return None
+
+
+def scaling_section(
+    ns: list[int], horizon: float, cont_max_n: int, cont_short: float, timeout: float
+) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+
+    def add(r: dict[str, Any] | None, engine: str, n: int, T: float, note: str = "") -> None:
+        if r is None:
+            rows.append(
+                {
+                    "section": "scaling",
+                    "config": f"ws-{n}",
+                    "engine": engine,
+                    "n": n,
+                    "horizon": T,
+                    "note": f"not run / timeout ({timeout:.0f} s)",
+                }
+            )
+            return
+        rows.append(
+            {
+                "section": "scaling",
+                "config": f"ws-{n}",
+                "engine": engine,
+                "n": n,
+                "horizon": T,
+                "cpu_time_s": r["cpu"],
+                "wall_time_s": r["wall"],
+                "events": r["events"],
+                "events_per_s": r["events"] / r["cpu"],
+                "rhs_evaluations": r["rhs"],
+                "us_per_event": 1e6 * r["cpu"] / max(r["events"], 1),
+                "speedup_vs_naive": "",
+                "events_equal_naive": "",
+                "peak_rss_mib": r["peak_rss_mib"],
+                "note": f"baseline_rss {r['baseline_rss_mib']:.0f} MiB; {r['termination']}"
+                + (f"; {note}" if note else ""),
+            }
+        )
+
+    for n in ns:
+        add(_spawn("exact", n, horizon, timeout), "exact", n, horizon)
+    for n in ns:
+        if n <= cont_max_n:
+            add(_spawn("continuous", n, horizon, timeout), "continuous", n, horizon)
+        elif n <= 10 * cont_max_n:
+            note = "shortened horizon: continuous vs exact ratio"
+            add(_spawn("continuous", n, cont_short, timeout), "continuous", n, cont_short, note)
+            add(_spawn("exact", n, cont_short, timeout), "exact", n, cont_short, note)
+    return rows
+
+
+# --------------------------------------------------------------------------- output
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def write(rows: list[dict[str, Any]], out: Path, header: str) -> None:
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in FIELDS})
+    lines = [header, ""]
+    for section in ("table", "scaling"):
+        sel = [r for r in rows if r["section"] == section]
+        if not sel:
+            continue
+        cols = [c for c in FIELDS if c != "section" and any(r.get(c, "") != "" for r in sel)]
+        lines += [f"## {section}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |" for r in sel]
+        lines.append("")
+    (out / "results.md").write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short horizons and n <= 1000 (smoke run)")
+    ap.add_argument("--sections", default="table,scaling")
+    ap.add_argument("--ns", default="10,100,1000,10000")
+    ap.add_argument("--cont-max-n", type=int, default=100, help="largest n for the continuous engine at T")
+    ap.add_argument("--cont-short", type=float, default=0.5, help="horizon of the continuous n=1000 run")
+    ap.add_argument("--timeout", type=float, default=3600.0, help="wall-time cap per scaling run (s)")
+    ap.add_argument("--out", default=str(HERE))
+    ap.add_argument("--merge", action="store_true", help="keep the other sections' rows of results.csv")
+    ap.add_argument("--child", nargs=3, metavar=("ENGINE", "N", "T"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        scaling_child(args.child[0], int(args.child[1]), float(args.child[2]))
+        return
+    sections = args.sections.split(",")
+    T_table, T_scale = (10.0, 2.0) if args.quick else (40.0, 20.0)
+    ns = [int(v) for v in args.ns.split(",")]
+    if args.quick:
+        ns = [v for v in ns if v <= 1000]
+    started = datetime.now(UTC)
+    load0 = os.getloadavg()[0]
+    rows: list[dict[str, Any]] = []
+    scaling_rows: list[dict[str, Any]] = []
+    worker = None
+    if "scaling" in sections:
+        # the scaling runs are separate processes: run them on the second core meanwhile
+        def work() -> None:
+            scaling_rows.extend(scaling_section(ns, T_scale, args.cont_max_n, args.cont_short, args.timeout))
+
+        worker = threading.Thread(target=work)
+        worker.start()
+    if "table" in sections:
+        rows += table_section(T_table)
+    if worker is not None:
+        worker.join()
+    rows += scaling_rows
+    if args.merge and (Path(args.out) / "results.csv").exists():
+        # keep the rows of the sections not re-run from the previous results file
+        with open(Path(args.out) / "results.csv", newline="") as f:
+            old = [r for r in csv.DictReader(f) if r["section"] not in sections]
+        rows = (
+            [r for r in old if r["section"] == "table"] + rows + [r for r in old if r["section"] == "scaling"]
+        )
+    header = (
+        f"# hybrid-oc benchmarks\n\nstarted {started:%Y-%m-%d %H:%M} UTC, finished "
+        f"{datetime.now(UTC):%H:%M} UTC; {platform.processor() or '?'} {platform.machine()}, "
+        f"{os.cpu_count()} cores, load average {load0:.1f} at start / {os.getloadavg()[0]:.1f} at end; "
+        f"python {platform.python_version()}; command `python -m benchmarks.run {' '.join(argv or sys.argv[1:])}`"
+    )
+    write(rows, Path(args.out), header)
+    print(f"wrote {Path(args.out) / 'results.csv'} and results.md")
+
+
+if __name__ == "__main__":
+    main()
