@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from hybrid_oc.errors import ConfigError
+from hybrid_oc.errors import ConfigError, real_number
 
 __all__ = [
     "CallableCommand",
@@ -30,18 +30,7 @@ __all__ = [
 ]
 
 
-def _finite(name: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ConfigError(f"`{name}` must be a real number (got {value!r}).")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"`{name}` must be a real number (got {value!r}).") from None
-    if not math.isfinite(v):
-        raise ConfigError(f"`{name}` must be finite (got {value!r}).")
-    if positive and v <= 0:
-        raise ConfigError(f"`{name}` must be > 0 (got {value!r}).")
-    return v
+_finite = real_number
 
 
 class Command:

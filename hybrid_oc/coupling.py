@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from hybrid_oc.errors import ConfigError
+from hybrid_oc.errors import ConfigError, real_number
 from hybrid_oc.network import Network
 
 __all__ = [
@@ -49,16 +49,8 @@ __all__ = [
 ]
 
 
-def _positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ConfigError(f"`{name}` must be a real number (got {value!r}).")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"`{name}` must be a real number (got {value!r}).") from None
-    if math.isnan(v) or v <= 0 or (math.isinf(v) and not allow_inf):
-        raise ConfigError(f"`{name}` must be > 0 and finite (got {value!r}).")
-    return v
+def _positive(name: str, value: Any) -> float:
+    return real_number(name, value, positive=True)
 
 
 class CouplingLaw:

@@ -604,6 +604,14 @@ class HybridArc:
             coupling_from_dict(meta["coupling"]),
             meta["delta"],
         )
+        if meta["trajectory"] not in _TRAJECTORIES:
+            # Trajectory kinds of engines not imported yet register on import.
+            from hybrid_oc.engines import ENGINE_REGISTRY, get_engine
+
+            if meta["engine"] in ENGINE_REGISTRY:
+                get_engine(meta["engine"])
+        if meta["trajectory"] not in _TRAJECTORIES:
+            raise ConfigError(f"unknown trajectory kind {meta['trajectory']!r} in {path}")
         traj = _TRAJECTORIES[meta["trajectory"]].from_arrays(aut.size, arrs)
         events = EventTable.from_lists(
             arrs["ev_time"], arrs["ev_node"], arrs["ev_jump"], arrs["ev_slope"], arrs["ev_x"]

@@ -71,6 +71,7 @@ import numpy as np
 
 from hybrid_oc.command import FilteredSquareWave, command_from_dict
 from hybrid_oc.errors import ConfigError, HybridOCError
+from hybrid_oc.metrics import Metrics
 from hybrid_oc.scenarios import Scenario, resolve, scenario_from_dict
 
 __all__ = [
@@ -88,17 +89,9 @@ __all__ = [
     "scenario_spec",
 ]
 
-#: Metric columns of every row, in order.
-METRIC_COLUMNS = (
-    "rmse",
-    "effort",
-    "events",
-    "peak_u",
-    "rmse_exact",
-    "effort_exact",
-    "peak_u_exact",
-    "events_per_node",
-)
+#: Metric columns of every row, in order: the fields of :class:`~hybrid_oc.metrics.Metrics`
+#: (``Ts`` and ``horizon`` excepted, which are run parameters).
+METRIC_COLUMNS = tuple(f.name for f in dataclasses.fields(Metrics) if f.name not in ("Ts", "horizon"))
 _HEAD = ("run_id", "label", "base", "engine", "Ts", "status", "error_type", "error_message")
 _TAIL = ("termination", "t_final", "message", "wall_time")
 _EXTRA_KEYS = {"command", "period", "tau", "x0_seed"}
@@ -663,8 +656,12 @@ def main_sweep(
     scheduler: str | None = None,
     save_arcs: bool = False,
     quiet: bool = False,
+    workers: int | None = None,
 ) -> int:
     """CLI entry (``hybrid-oc sweep SPEC --out DIR``): returns the exit code.
+
+    ``executor`` wins over ``scheduler`` (a Dask address), which wins over a local
+    process pool of ``workers`` processes (default: all cores).
 
     0 when every run succeeded, 1 when some runs failed or terminated early (their rows
     say why), 2 for a bad spec or a missing Dask extra.
@@ -675,7 +672,9 @@ def main_sweep(
             with dask_executor(scheduler) as ex:
                 res = run_sweep(spec, out_dir, executor=ex, save_arcs=save_arcs, progress=not quiet)
         else:
-            res = run_sweep(spec, out_dir, executor=executor, save_arcs=save_arcs, progress=not quiet)
+            res = run_sweep(
+                spec, out_dir, executor=executor, max_workers=workers, save_arcs=save_arcs, progress=not quiet
+            )
     except ConfigError as exc:
         print(f"hybrid-oc sweep: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,141 @@
+"""Checks of the paper's claims computed from one arc (used in sweep workers and reports).
+
+Only the public API of ``hybrid_oc`` is used. Claim 5 (Zeno, Theorem 2) and claim 6
+(Theorem 1's hypotheses, via Gao et al.'s Theorem 2) are evaluated here directly when
+``analysis.verify`` is not available:
+
+* Zeno: per node, the minimum inter-event time and Theorem 2's lower bound
+  ``eta_i / xi_i`` with ``eta_i = delta`` (the guard level) and ``xi_i = sup |u_i|``
+  (``d/dt |x_i - xs_i| <= |u_i|`` between broadcasts, ``xs_i`` being held).
+* Theorem 1: ``F(t) = L(t) + K D(t)`` on the metric grid (``closed_loop_matrix``),
+  (i) ``L = max ||F||_2``, (ii) ``sigma_s = min Re lambda(F)``, (iii) the long-run
+  average ``(1/T) int ||F'||_2`` (``F' = closed_loop_matrix(da/dt)``, ``F`` being
+  linear in the weights) against ``mu* = beta1 / (2 beta2^3)``, ``beta1 = 1/(2L)``,
+  ``beta2 = m^2 / (2 lambda0)`` (the paper's reading), with ``m, lambda0`` measured
+  from ``||exp(-F s)|| <= m exp(-lambda0 s)`` for ``lambda0 = theta sigma_s`` and the
+  ``theta`` that maximises ``mu*``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["extra_metrics", "theorem1_check", "u_variation", "zeno_check"]
+
+
+def _grid(arc: Any, Ts: float) -> np.ndarray:
+    M = int(round(arc.t_final / Ts))
+    return np.arange(M) * Ts
+
+
+def u_variation(arc: Any, Ts: float = 1e-3) -> float:
+    """Mean over nodes of the total variation of ``u_i`` per second on the grid (smoothness)."""
+    t = np.union1d(_grid(arc, Ts), arc.jump_times)
+    u = arc.u(t)
+    return float(np.mean(np.sum(np.abs(np.diff(u, axis=0)), axis=0)) / arc.t_final)
+
+
+def zeno_check(arc: Any, Ts: float = 1e-3) -> dict[str, Any]:
+    """Minimum inter-event times per node and Theorem 2's bound ``delta / sup|u_i|``."""
+    n = arc.network.n
+    jt = arc.jump_times
+    t = np.union1d(_grid(arc, Ts), jt)
+    u = np.abs(arc.u(t))
+    if jt.size:  # left limits at jumps
+        u = np.vstack([u, np.abs(arc.u(np.maximum(jt - 1e-9, 0.0)))])
+    xi = u.max(axis=0)
+    iet, ratio = [], []
+    for i in range(n):
+        ti = arc.events.for_node(i)
+        ti = np.concatenate([[0.0], ti])  # the initial broadcast at t = 0
+        d = float(np.min(np.diff(ti))) if ti.size > 1 else math.inf
+        bound = arc.delta / xi[i] if xi[i] > 0 else math.inf
+        iet.append(d)
+        ratio.append(d / bound if math.isfinite(d) else math.inf)
+    return {
+        "min_iet": float(min(iet)),
+        "min_iet_per_node": [float(v) for v in iet],
+        "zeno_bound_per_node": [float(arc.delta / v) if v > 0 else math.inf for v in xi],
+        "zeno_ratio": float(min(ratio)),
+        "termination": arc.termination.name,
+    }
+
+
+def _F_fast(arc: Any, w: np.ndarray) -> np.ndarray:
+    """Dense ``F`` for a stack of weight vectors (shape (K, m)) via one CSR pattern."""
+    net = arc.network
+    n = net.n
+    K = w.shape[0]
+    F = np.zeros((K, n, n))
+    # adjacency entries
+    A = net.adjacency(np.arange(1, net.m + 1, dtype=float)).toarray()
+    idx = np.argwhere(A > 0)
+    e = (A[idx[:, 0], idx[:, 1]] - 1).astype(int)
+    F[:, idx[:, 0], idx[:, 1]] = -w[:, e]
+    deg = w @ _incidence(net)
+    F[:, np.arange(n), np.arange(n)] = deg * (1.0 + np.asarray(net.k))[None, :]
+    return F
+
+
+def _incidence(net: Any) -> np.ndarray:
+    M = np.zeros((net.m, net.n))
+    M[np.arange(net.m), np.asarray(net.src)] = 1.0
+    return M
+
+
+def theorem1_check(arc: Any, Ts: float = 1e-3, *, full: bool = True) -> dict[str, Any]:
+    """Theorem 1 hypotheses (i)-(iii) along the arc (see the module docstring).
+
+    ``full=False`` gives (i) and (ii) only (no weight rates, no matrix exponentials).
+    """
+    t = _grid(arc, Ts)
+    F = _F_fast(arc, np.atleast_2d(arc.weights(t)))
+    eig = np.linalg.eigvals(F)
+    sigma_s = float(np.min(eig.real))
+    L = float(np.max(np.linalg.norm(F, 2, axis=(1, 2))))
+    if not full:
+        return {"L": L, "sigma_s": sigma_s}
+    dF = _F_fast(arc, np.atleast_2d(arc.weight_rates(t)))
+    dnorm = np.linalg.norm(dF, 2, axis=(1, 2))
+    mean_dF = float(np.mean(dnorm))
+    out: dict[str, Any] = {
+        "L": L,
+        "sigma_s": sigma_s,
+        "mean_norm_dF": mean_dF,
+        "max_norm_dF": float(np.max(dnorm)),
+    }
+    # m(lambda0) = sup_{t,s} ||exp(-F(t) s)|| exp(lambda0 s) on distinct weight states.
+    uniq = np.unique(np.round(F.reshape(F.shape[0], -1), 6), axis=0)
+    pick = uniq[np.linspace(0, uniq.shape[0] - 1, min(uniq.shape[0], 40)).astype(int)]
+    mats = pick.reshape(-1, arc.network.n, arc.network.n)
+    best = (0.0, math.nan, math.nan)
+    s = np.linspace(0.0, 12.0 / max(sigma_s, 1e-9), 120)
+    norms = np.array([[np.linalg.norm(sla.expm(-Fm * si), 2) for si in s] for Fm in mats])  # (P, S)
+    for theta in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9):
+        lam0 = theta * sigma_s
+        m = float(np.max(norms * np.exp(lam0 * s)[None, :]))
+        beta1 = 1.0 / (2.0 * L)
+        beta2 = m * m / (2.0 * lam0)
+        mu_star = beta1 / (2.0 * beta2**3)
+        if mu_star > best[0]:
+            best = (mu_star, lam0, m)
+    out.update(mu_star=best[0], lambda0=best[1], m=best[2])
+    out["cond_iii"] = bool(mean_dF < best[0])
+    return out
+
+
+def extra_metrics(arc: Any) -> dict[str, Any]:
+    """Sweep hook: smoothness of ``u``, Zeno margins, min Re eig of ``F``."""
+    z = zeno_check(arc)
+    th = theorem1_check(arc, full=False)
+    return {
+        "u_tv": u_variation(arc),
+        "min_iet": z["min_iet"],
+        "zeno_ratio": z["zeno_ratio"],
+        "sigma_s": th["sigma_s"],
+        "L": th["L"],
+    }
