@@ -746,6 +746,15 @@ def _markdown(
     for n in CONFIGS:
         w(f"- {n} ({_label(n)}): ![{n}](figures/{n}.png)")
     w("")
+    w(
+        "What the PETC figures show, and why: `inner_triggering` compares a node's broadcast with its"
+        " neighbours' only, never the leader's `xs_i` with `c(t)`. Once neighbours agree within `eps` the"
+        " weights fall to `a_min` while the network may still be offset from the command, and the rest of"
+        " the approach runs at the slow rate of the `a_min` network: the followers stall short of `c`"
+        " between transitions. Each active phase, in turn, broadcasts at high weights, which spikes `u`."
+        " Both raise our RMSE and E; this is the law as the paper states it (MODEL.md), not tuned."
+    )
+    w("")
     # ---- claims
     w("## The paper's claims")
     w("")
