@@ -233,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     except HybridOCError as exc:
         print(f"hybrid-oc: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and closed: not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
