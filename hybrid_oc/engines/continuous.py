@@ -39,6 +39,7 @@ from scipy.integrate import DOP853, RK23, RK45
 from scipy.optimize import brentq
 
 from hybrid_oc.automaton import HybridAutomaton
+from hybrid_oc.engines._budget import budget_exceeded
 from hybrid_oc.errors import ConfigError
 from hybrid_oc.result import EventTable, HybridArc, StepTrajectory, TerminationCause
 
@@ -433,19 +434,16 @@ def simulate_continuous(
             t, y = t_star, y_star
             if progress is not None:
                 progress(t, len(ev_t))
-            if len(ev_t) >= opts.max_events:
-                cause = TerminationCause.EVENT_BUDGET_EXHAUSTED
-                message = (
-                    f"The event budget max_events={opts.max_events} was used up at t = {t!r}. "
-                    "Increase `max_events` or shorten the horizon."
-                )
-            elif len(jump_times) >= opts.zeno_jumps and t - jump_times[-opts.zeno_jumps] < opts.zeno_window:
-                cause = TerminationCause.ZENO_SUSPECTED
-                message = (
-                    f"{opts.zeno_jumps} jumps within {opts.zeno_window} s before t = {t!r}: "
-                    "the events accumulate (Zeno-like). Check `delta` and the command's "
-                    "derivative, or relax `zeno_jumps`/`zeno_window`."
-                )
+            stop = budget_exceeded(
+                t,
+                len(ev_t),
+                jump_times,
+                max_events=opts.max_events,
+                zeno_jumps=opts.zeno_jumps,
+                zeno_window=opts.zeno_window,
+            )
+            if stop is not None:
+                cause, message = stop
             break
         stats["rhs_evaluations"] += solver.nfev
         if progress is not None:

@@ -98,6 +98,7 @@ from scipy.special import gammainc
 from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.command import Constant, FilteredSquareWave
 from hybrid_oc.coupling import apply_broadcasts
+from hybrid_oc.engines._budget import budget_exceeded
 from hybrid_oc.errors import ConfigError, SimulationError
 from hybrid_oc.result import EventTable, HybridArc, TerminationCause, register_trajectory
 
@@ -1173,20 +1174,16 @@ def simulate_exact(
             ev_x.extend(np.asarray(xv).tolist())
             if progress is not None:
                 progress(t, len(ev_t))
-            if len(ev_t) >= opts.max_events:
-                cause = TerminationCause.EVENT_BUDGET_EXHAUSTED
-                message = (
-                    f"The event budget max_events={opts.max_events} was used up at t = {t!r}. "
-                    "Increase `max_events` or shorten the horizon."
-                )
-                break
-            if len(jump_times) >= opts.zeno_jumps and t - jump_times[-opts.zeno_jumps] < opts.zeno_window:
-                cause = TerminationCause.ZENO_SUSPECTED
-                message = (
-                    f"{opts.zeno_jumps} jumps within {opts.zeno_window} s before t = {t!r}: "
-                    "the events accumulate (Zeno-like). Check `delta` and the command's "
-                    "derivative, or relax `zeno_jumps`/`zeno_window`."
-                )
+            stop = budget_exceeded(
+                t,
+                len(ev_t),
+                jump_times,
+                max_events=opts.max_events,
+                zeno_jumps=opts.zeno_jumps,
+                zeno_window=opts.zeno_window,
+            )
+            if stop is not None:
+                cause, message = stop
                 break
     except SimulationError as exc:
         cause, message = TerminationCause.SOLVER_FAILED, str(exc)
