@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Metrics", "exact_from_integrals", "grid", "grid_metrics"]
+__all__ = ["Metrics", "exact_from_integrals", "grid"]
 
 
 @dataclass(frozen=True)
@@ -50,24 +50,6 @@ class Metrics:
             f"peak|u| {self.peak_u:.3f}  (exact: RMSE {self.rmse_exact:.4f}, "
             f"E {self.effort_exact:.4f})"
         )
-
-
-def grid_metrics(xs: np.ndarray, c: np.ndarray, u: np.ndarray) -> tuple[float, float, float]:
-    """``(RMSE, E, peak |u|)`` from grid samples.
-
-    Parameters
-    ----------
-    xs : ndarray, shape (M, n)
-        Broadcast states ``xs_i(t_k)`` (right-continuous at events).
-    c : ndarray, shape (M,)
-        Command ``c(t_k)``.
-    u : ndarray, shape (M, n)
-        Control ``u_i(t_k)``.
-    """
-    err = xs - c[:, None]
-    rmse = float(np.mean(np.sqrt(np.mean(err**2, axis=0))))
-    effort = float(np.mean(np.sum(u**2, axis=1)))
-    return rmse, effort, float(np.max(np.abs(u)))
 
 
 def exact_from_integrals(sq_err: np.ndarray, effort_integral: float, horizon: float) -> tuple[float, float]:
