@@ -13,7 +13,8 @@ Exact versions replace the sample means by time averages over ``[0, T]``
 (``(1/T) integral``); they do not depend on the grid.
 
 :func:`arc_metrics` computes all of them from a hybrid arc in one forward pass over the
-union of the grid, the finer grid and the jump instants (``O(events + points)``). A run
+union of the grid, the finer grid and the jump instants (``O(events + points)``); for an
+exact arc, from the engine's own closed forms of ``u``. A run
 that stopped before the first sample (or an arc whose state is not finite) gets NaN
 metrics with the reason in :attr:`Metrics.note`, never an exception.
 """
@@ -90,6 +91,75 @@ def grid(horizon: float, Ts: float) -> np.ndarray:
     return np.arange(M) * Ts
 
 
+def _metric_times(tk: np.ndarray, fine: np.ndarray, jt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sorted union of the grid ``tk``, the finer grid and the jump times, with masks
+    of the grid points and of the jump instants among them (``O(points + jumps)`` when
+    the finer grid holds the grid, as ``linspace`` does for ``Ts`` dividing ``T``)."""
+    M = tk.size
+    if fine.size == 4 * M + 1 and np.array_equal(fine[: 4 * M : 4], tk):
+        base = fine
+    else:
+        base = np.union1d(tk, fine)
+    ju = np.unique(jt)
+    pos = np.searchsorted(base, ju)
+    present = base[np.minimum(pos, base.size - 1)] == ju
+    times = np.insert(base, pos[~present], ju[~present]) if not present.all() else base
+    on_grid = np.zeros(times.size, dtype=bool)
+    on_grid[np.searchsorted(times, tk)] = True
+    at_jump = np.zeros(times.size, dtype=bool)
+    at_jump[np.searchsorted(times, ju)] = True
+    return times, on_grid, at_jump
+
+
+def _max(v: np.ndarray) -> float:
+    """``max`` that is NaN when any entry is (``np.max`` is; a builtin ``max`` is not)."""
+    return float(np.max(v)) if v.size else 0.0
+
+
+def _grid_errors(arc: Any, tk: np.ndarray, chunk: int) -> np.ndarray:
+    """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid."""
+    sq = np.zeros(arc.network.n)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for lo in range(0, tk.size, chunk):
+            t = tk[lo : lo + chunk]
+            err = arc.xs(t) - np.asarray(arc.command.value(t), float)[:, None]
+            sq += np.sum(err**2, axis=0)
+    return sq
+
+
+def _reduce_chunks(
+    arc: Any, evaluator: Any, times: np.ndarray, on_grid: np.ndarray, at_jump: np.ndarray, chunk: int
+) -> tuple[np.ndarray, float, float, float]:
+    """The grid sums and peaks from ``u = control_signal`` of the evaluated weights, one
+    forward pass over ``times`` in chunks: ``(sq_err per node, sum u^2, peak, peak_dense)``."""
+    net = arc.network
+    n, m = net.n, net.m
+    roles = arc.automaton.roles
+    sq = np.zeros(n)
+    effort = 0.0
+    peak = 0.0
+    peak_dense = 0.0
+    with np.errstate(invalid="ignore", over="ignore"):
+        for lo in range(0, times.size, chunk):
+            t = times[lo : lo + chunk]
+            w = roles.effective(evaluator.evaluate(t, rows=slice(n, n + m)))
+            c = np.asarray(arc.command.value(t), float)
+            xs = arc.xs(t)
+            u = arc.control_from(w, xs, c)
+            g = on_grid[lo : lo + chunk]
+            if g.any():
+                err = xs[g] - c[g][:, None]
+                sq += np.sum(err**2, axis=0)
+                effort += float(np.sum(u[g] ** 2))
+                peak = max(peak, float(np.max(np.abs(u[g]))))
+            peak_dense = max(peak_dense, float(np.max(np.abs(u))))
+            j = at_jump[lo : lo + chunk]
+            if j.any():
+                u_left = arc.control_from(w[j], arc.xs(t[j], side="left"), c[j])
+                peak_dense = max(peak_dense, float(np.max(np.abs(u_left))))
+    return sq, effort, peak, peak_dense
+
+
 def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
     """The paper's metrics of a hybrid arc on the grid ``t_k = k Ts`` and their exact versions.
 
@@ -97,8 +167,10 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
     "Metrics"); ``rmse_exact``/``effort_exact`` are time averages over ``[0, T]`` from the
     engine's integrals. ``peak_u_dense`` is ``max |u|`` over a grid four times finer than
     ``Ts`` and both one-sided limits at every jump: a dense estimate of ``sup |u|``, not a
-    certified bound. One forward pass over the arc, in chunks of ``chunk`` times, so
-    memory is ``O(chunk (n + m))``.
+    certified bound. An arc whose trajectory has closed forms of ``u`` (the exact
+    engine's node records) reduces them per node in one compiled pass, memory
+    ``O(n + points)``; any other arc is one forward pass of ``control_signal`` over the
+    evaluated weights, in chunks of ``chunk`` times, memory ``O(chunk (n + m))``.
     """
     if isinstance(Ts, bool) or not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
         raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")
@@ -128,34 +200,15 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
         return Metrics(nan, nan, events, nan, per_node, rmse_x, effort_x, nan, float(Ts), T,
                        note=f"no sample of the grid Ts = {Ts:g} s lies in [0, t_final = {T:g} s)")
     fine = np.linspace(0.0, T, 4 * M + 1)
-    jt = arc.jump_times
-    times = np.union1d(np.union1d(tk, fine), jt)
-    on_grid = np.isin(times, tk)
-    at_jump = np.isin(times, jt)
+    times, on_grid, at_jump = _metric_times(tk, fine, np.asarray(arc.jump_times, float))
     evaluator = arc.trajectory.evaluator()
-    roles = arc.automaton.roles
-    sq = np.zeros(n)
-    effort = 0.0
-    peak = 0.0
-    peak_dense = 0.0
-    with np.errstate(invalid="ignore", over="ignore"):
-        for lo in range(0, times.size, chunk):
-            t = times[lo : lo + chunk]
-            w = roles.effective(evaluator.evaluate(t, rows=slice(n, n + m)))
-            c = np.asarray(arc.command.value(t), float)
-            xs = arc.xs(t)
-            u = arc.control_from(w, xs, c)
-            g = on_grid[lo : lo + chunk]
-            if g.any():
-                err = xs[g] - c[g][:, None]
-                sq += np.sum(err**2, axis=0)
-                effort += float(np.sum(u[g] ** 2))
-                peak = max(peak, float(np.max(np.abs(u[g]))))
-            peak_dense = max(peak_dense, float(np.max(np.abs(u))))
-            j = at_jump[lo : lo + chunk]
-            if j.any():
-                u_left = arc.control_from(w[j], arc.xs(t[j], side="left"), c[j])
-                peak_dense = max(peak_dense, float(np.max(np.abs(u_left))))
+    stats = evaluator.control_stats(times, on_grid, times[at_jump])
+    if stats is not None:  # the trajectory's closed forms of u, reduced without storing them
+        sq_u, peak_u, peak_all = stats
+        effort, peak, peak_dense = float(np.sum(sq_u)), _max(peak_u), _max(peak_all)
+        sq = _grid_errors(arc, tk, chunk)
+    else:
+        sq, effort, peak, peak_dense = _reduce_chunks(arc, evaluator, times, on_grid, at_jump, chunk)
     rmse = float(np.mean(np.sqrt(sq / M)))
     effort /= M
     note = ""

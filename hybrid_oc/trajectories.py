@@ -71,6 +71,20 @@ class _Stateless:
     def evaluator(self) -> _Stateless:
         return self
 
+    def controls(self, t: np.ndarray, side: str = "right") -> np.ndarray | None:
+        """The control signals ``u`` at sorted times from the trajectory's own closed
+        forms, shape (K, n), or None when it has none (then ``u`` is ``control_signal``
+        of the evaluated weights)."""
+        return None
+
+    def control_stats(
+        self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Per node, from the trajectory's closed forms of ``u`` (None when it has none):
+        the sum of ``u_i^2`` and ``max |u_i|`` over the sorted times ``t[on_grid]``, and
+        ``max |u_i|`` over all of ``t`` and the left limits at the sorted ``t_left``."""
+        return None
+
 
 # --------------------------------------------------------------------------- steps
 class StepTrajectory(_Stateless):
@@ -321,6 +335,9 @@ class GridTrajectory(_Stateless):
 class _ExactEvaluator:
     """Forward replay of an exact arc: keeps the machine between calls (times increase)."""
 
+    controls = _Stateless.controls
+    control_stats = _Stateless.control_stats
+
     def __init__(self, traj: ExactTrajectory) -> None:
         self.traj = traj
         opts = ExactOptions(**{k: v for k, v in traj.opts.items() if k in ExactOptions.__dataclass_fields__})
@@ -378,6 +395,7 @@ class _LogEvaluator(_Stateless):
         bases = ClosedFormMachine(traj.aut, traj.x0, traj.horizon, opts, predict=False)
         self.u_basis = bases.u_basis
         self.weight_basis = bases.weight_basis
+        self._groups: tuple[np.ndarray, np.ndarray] | None = None
 
     def evaluate(self, t: np.ndarray, rows: slice | np.ndarray | None = None) -> np.ndarray:
         t = np.asarray(t, float)
@@ -409,6 +427,43 @@ class _LogEvaluator(_Stateless):
                     r = rec[k, v * nbw : (v + 1) * nbw]
                     y[lo : lo + block, off + want_e] = np.einsum("keb,keb->ke", r, B)
         return y[:, idx]
+
+    def controls(self, t: np.ndarray, side: str = "right") -> np.ndarray:
+        """``u(t)`` (right-continuous, or the left limits if ``side="left"``) from the node
+        records: the engine's own closed form of ``u_i`` on its basis
+        (:func:`hybrid_oc.closedform.log_kernels.log_values`), shape (K, n)."""
+        from hybrid_oc.closedform.log_kernels import log_values
+
+        t = np.ascontiguousarray(t, dtype=float)
+        _check_span(t, 0.0, self.traj.horizon, slack=1e-9)
+        out = np.empty((t.size, self.traj.aut.n))
+        log_values(t, side == "left", *self._u_tables(), out)
+        return out
+
+    def control_stats(
+        self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        from hybrid_oc.closedform.log_kernels import log_square_peak
+
+        t = np.ascontiguousarray(t, dtype=float)
+        t_left = np.ascontiguousarray(t_left, dtype=float)
+        for arr in (t, t_left):
+            _check_span(arr, 0.0, self.traj.horizon, slack=1e-9)
+        n = self.traj.aut.n
+        sq, peak, peak_all = np.empty(n), np.empty(n), np.empty(n)
+        on_grid = np.ascontiguousarray(on_grid, dtype=np.bool_)
+        log_square_peak(t, on_grid, t_left, *self._u_tables(), sq, peak, peak_all)
+        return sq, peak, peak_all
+
+    def _u_tables(self) -> tuple:
+        """The node log as the arguments of :mod:`~hybrid_oc.closedform.log_kernels`: a
+        record's row is ``[x_i at the anchor, coefficients of u_i on the u basis]``."""
+        from hybrid_oc.closedform.log_kernels import rate_groups
+
+        if self._groups is None:
+            self._groups = rate_groups(self.u_basis)
+        _, time, rec, offsets = self.traj.node_log.arrays()
+        return (offsets, time, rec, 1, *self._groups)
 
 
 class ExactTrajectory:
