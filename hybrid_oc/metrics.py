@@ -176,8 +176,6 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
         raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"`chunk` must be an integer >= 1 (got {chunk!r}).")
-    net = arc.network
-    n, m = net.n, net.m
     T = float(arc.t_final)
     counts = arc.counts()
     events = int(counts.sum())
