@@ -29,11 +29,15 @@ import numpy as np
 
 from hybrid_oc.errors import ConfigError
 
-__all__ = ["MAX_GRID", "Metrics", "arc_metrics", "exact_from_integrals", "grid"]
+__all__ = ["CHUNK_CELLS", "MAX_GRID", "Metrics", "arc_metrics", "exact_from_integrals", "grid"]
 
 #: Largest metric grid (samples) :func:`arc_metrics` evaluates; it also evaluates a grid
 #: four times finer, so this bounds its work and keeps its memory to ``O(chunk (n + m))``.
 MAX_GRID = 50_000_000
+
+#: Largest ``times x (n + m)`` block :func:`arc_metrics` evaluates at once (a chunk of
+#: ``chunk`` times is cut to fit: 4096 times of a 10^5-node network would be 16 GB).
+CHUNK_CELLS = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -119,6 +123,7 @@ def _max(v: np.ndarray) -> float:
 def _grid_errors(arc: Any, tk: np.ndarray, chunk: int) -> np.ndarray:
     """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid."""
     sq = np.zeros(arc.network.n)
+    chunk = max(1, min(chunk, CHUNK_CELLS // arc.network.n))
     with np.errstate(invalid="ignore", over="ignore"):
         for lo in range(0, tk.size, chunk):
             t = tk[lo : lo + chunk]
@@ -134,6 +139,7 @@ def _reduce_chunks(
     forward pass over ``times`` in chunks: ``(sq_err per node, sum u^2, peak, peak_dense)``."""
     net = arc.network
     n, m = net.n, net.m
+    chunk = max(1, min(chunk, CHUNK_CELLS // (n + m)))
     roles = arc.automaton.roles
     sq = np.zeros(n)
     effort = 0.0
@@ -170,7 +176,8 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
     certified bound. An arc whose trajectory has closed forms of ``u`` (the exact
     engine's node records) reduces them per node in one compiled pass, memory
     ``O(n + points)``; any other arc is one forward pass of ``control_signal`` over the
-    evaluated weights, in chunks of ``chunk`` times, memory ``O(chunk (n + m))``.
+    evaluated weights, in chunks of ``chunk`` times (at most ``CHUNK_CELLS / (n + m)``),
+    memory ``O(chunk (n + m))``.
     """
     if isinstance(Ts, bool) or not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
         raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")

@@ -360,14 +360,24 @@ class HybridArc:
         n = self.network.n
         out = np.empty((arr.size, n))
         ev = self.events
-        order = np.argsort(ev.node, kind="stable")  # per node, in time order
-        bounds = np.searchsorted(ev.node[order], np.arange(n + 1))
+        order, bounds = self._events_by_node()
         for i in range(n):
             sel = order[bounds[i] : bounds[i + 1]]
             ti, vi = ev.time[sel], ev.x[sel]
             idx = np.searchsorted(ti, arr, side=side) - 1
             out[:, i] = np.where(idx >= 0, vi[np.maximum(idx, 0)] if vi.size else 0.0, self.x0[i])
         return out[0] if scalar else out
+
+    def _events_by_node(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(order, bounds)``: node ``i``'s events are ``order[bounds[i]:bounds[i + 1]]``,
+        in time order (computed once per arc; the event table does not change)."""
+        cached = self.__dict__.get("_by_node")
+        if cached is None:
+            node = self.events.node
+            order = np.argsort(node, kind="stable")
+            cached = (order, np.searchsorted(node[order], np.arange(self.network.n + 1)))
+            object.__setattr__(self, "_by_node", cached)
+        return cached
 
     def c(self, t: Any) -> np.ndarray:
         """Command ``c(t)``."""

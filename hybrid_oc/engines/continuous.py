@@ -79,8 +79,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.integrate import DOP853, RK23, RK45
-from scipy.optimize import brentq
 
 from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.engines._budget import budget_exceeded, wall_exceeded
@@ -93,7 +91,9 @@ from hybrid_oc.trigger import TriggerRule
 
 __all__ = ["ContinuousOptions", "simulate_continuous"]
 
-_METHODS = {"DOP853": DOP853, "RK45": RK45, "RK23": RK23}
+#: The ``scipy.integrate`` steppers the engine drives (imported when a run starts:
+#: checking options, as every scenario does, needs only the names).
+_METHODS = ("DOP853", "RK45", "RK23")
 
 
 @dataclass(frozen=True)
@@ -489,7 +489,10 @@ def simulate_continuous(
     jump_times: list[float] = []
     stats = {"steps": 0, "rhs_evaluations": 0, "restarts": 0, "root_solves": 0}
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
-    solver_cls = _METHODS[opts.method]
+    import scipy.integrate
+    from scipy.optimize import brentq
+
+    solver_cls = getattr(scipy.integrate, opts.method)
     h_prev: float | None = None
     max_step = math.inf if opts.max_step is None else opts.max_step
     c_bound = cmd.value_bound()
