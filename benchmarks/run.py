@@ -559,8 +559,8 @@ def main(argv: list[str] | None = None) -> None:
         "--sections",
         default="table,scaling",
         help="comma-separated: table, scaling (results.*), exact (results_exact.*), whole (results_whole.md: "
-        "the CLI as a whole process, exact vs continuous), ratios (results_continuous.md, results_sampled.md); "
-        "all: every section",
+        "the CLI as a whole process, exact vs continuous), ratios (results_continuous.md, results_sampled.md), "
+        "metrics (results_metrics.md: an exact arc's metrics vs its simulation); all: every section",
     )
     ap.add_argument("--whole-reps", type=int, default=5, help="section whole: repetitions per engine")
     ap.add_argument("--ns", default="10,100,1000,10000")
@@ -588,8 +588,8 @@ def main(argv: list[str] | None = None) -> None:
         return
     sections = args.sections.split(",")
     if sections == ["all"]:
-        sections = ["exact", "whole", "ratios", "table", "scaling"]
-    unknown = set(sections) - {"table", "scaling", "exact", "whole", "ratios"}
+        sections = ["exact", "whole", "ratios", "metrics", "table", "scaling"]
+    unknown = set(sections) - {"table", "scaling", "exact", "whole", "ratios", "metrics"}
     if unknown:
         ap.error(f"unknown section(s) {sorted(unknown)}")
     T_table, T_scale = (10.0, 2.0) if args.quick else (40.0, 20.0)
@@ -629,6 +629,10 @@ def main(argv: list[str] | None = None) -> None:
         )
     if "ratios" in sections:
         ratios_section(Path(args.out))
+    if "metrics" in sections:
+        from benchmarks import metrics_vs_simulation
+
+        metrics_vs_simulation.main(["--out", str(Path(args.out) / "results_metrics.md")])
     if not {"table", "scaling"} & set(sections):
         return
     if "table" in sections:

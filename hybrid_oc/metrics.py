@@ -120,10 +120,10 @@ def _max(v: np.ndarray) -> float:
     return float(np.max(v)) if v.size else 0.0
 
 
-def _grid_errors(arc: Any, tk: np.ndarray, chunk: int) -> np.ndarray:
+def _grid_errors(arc: Any, tk: np.ndarray) -> np.ndarray:
     """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid."""
     sq = np.zeros(arc.network.n)
-    chunk = max(1, min(chunk, CHUNK_CELLS // arc.network.n))
+    chunk = max(1, CHUNK_CELLS // (4 * arc.network.n))  # (times, n) blocks of a few MB
     with np.errstate(invalid="ignore", over="ignore"):
         for lo in range(0, tk.size, chunk):
             t = tk[lo : lo + chunk]
@@ -211,7 +211,7 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
     if stats is not None:  # the trajectory's closed forms of u, reduced without storing them
         sq_u, peak_u, peak_all = stats
         effort, peak, peak_dense = float(np.sum(sq_u)), _max(peak_u), _max(peak_all)
-        sq = _grid_errors(arc, tk, chunk)
+        sq = _grid_errors(arc, tk)
     else:
         sq, effort, peak, peak_dense = _reduce_chunks(arc, evaluator, times, on_grid, at_jump, chunk)
     rmse = float(np.mean(np.sqrt(sq / M)))

@@ -94,3 +94,13 @@ def test_rate_groups_tabulate_every_term_once():
     for q, (lam, p) in enumerate(b.keys):
         assert hcol[rates.tolist().index(lam), p] == q
     assert hcol.shape == (4, 3) and hcol[0, 1] == hcol[2, 2] == hcol[3, 1] == -1
+
+
+def test_metrics_benchmark_runs_and_both_passes_agree(tmp_path):
+    from benchmarks import metrics_vs_simulation
+
+    out = tmp_path / "m.md"
+    metrics_vs_simulation.main(["--reps", "1", "--out", str(out)])
+    rows = [line for line in out.read_text().splitlines() if line.startswith("| ex")]
+    assert len(rows) == len(hybrid_oc.TABLE1) + len(hybrid_oc.TABLE2)
+    assert all(line.rstrip().endswith("| True |") for line in rows), rows

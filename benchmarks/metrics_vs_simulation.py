@@ -1,0 +1,101 @@
+"""What the metrics of an exact arc cost against its simulation (every Table 1-2 configuration).
+
+For each configuration, in one process after a warm-up run (kernels loaded): the CPU time
+of ``simulate(name, engine="exact")`` and of ``arc.metrics()`` (median of ``--reps``), and,
+for comparison, the generic pass that every other arc takes (``control_signal`` of the
+weights evaluated at the metric times, in chunks), which exact arcs took before their
+closed forms of ``u`` were reduced in compiled code. Also checks that both give the same
+metrics (relative 1e-12).
+
+    python -m benchmarks.metrics_vs_simulation [--reps 5] [--out benchmarks/results_metrics.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from statistics import median
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+
+def _cpu(fn, reps: int) -> tuple[float, object]:
+    out, times = None, []
+    for _ in range(reps):
+        c0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - c0)
+    return median(times), out
+
+
+def measure(reps: int) -> list[dict]:
+    import hybrid_oc
+    from hybrid_oc.metrics import _metric_times, _reduce_chunks, grid
+
+    rows = []
+    hybrid_oc.simulate("ex1-setc-a1", engine="exact").metrics()  # load the kernels
+    for name in [*hybrid_oc.TABLE1, *hybrid_oc.TABLE2]:
+        sim, arc = _cpu(lambda name=name: hybrid_oc.simulate(name, engine="exact"), reps)
+        met, m = _cpu(arc.metrics, reps)
+
+        def generic(arc=arc):
+            T = float(arc.t_final)
+            tk = grid(T, 1e-3)
+            fine = np.linspace(0.0, T, 4 * tk.size + 1)
+            times, g, j = _metric_times(tk, fine, np.asarray(arc.jump_times, float))
+            return _reduce_chunks(arc, arc.trajectory.evaluator(), times, g, j, 4096), tk.size
+
+        gen, ((_, effort, peak, dense), M) = _cpu(generic, reps)
+        same = bool(
+            np.isclose(m.effort, effort / M, rtol=1e-12, atol=0)
+            and np.isclose(m.peak_u, peak, rtol=1e-12, atol=0)
+            and np.isclose(m.peak_u_dense, dense, rtol=1e-12, atol=0)
+        )
+        rows.append({"name": name, "events": m.events, "simulate": sim, "metrics": met, "generic": gen, "same": same})
+        print(f"  {name}: simulate {sim:.4f} s, metrics {met:.4f} s ({met / sim:.2f}x), generic pass {gen:.4f} s",
+              flush=True)  # fmt: skip
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    from benchmarks.run import cpu_model
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--out", type=Path, default=HERE / "results_metrics.md")
+    args = ap.parse_args(argv)
+    started = datetime.now(UTC)
+    load0 = os.getloadavg()[0]
+    rows = measure(args.reps)
+    lines = [
+        "# hybrid-oc benchmarks: metrics of an exact arc vs its simulation",
+        "",
+        f"started {started:%Y-%m-%d %H:%M} UTC, load average {load0:.2f} at start / {os.getloadavg()[0]:.2f} at end; "
+        f"{cpu_model()}; command `python -m benchmarks.metrics_vs_simulation --reps {args.reps}`",
+        "",
+        "CPU seconds in one process, median of the repetitions, kernels loaded. `metrics`: `arc.metrics()` "
+        "(RMSE, E, peak |u| on the 1 ms grid, peak |u| on the 4x finer grid and at both sides of every jump), "
+        "from the node records' closed forms of u reduced in compiled code; `generic`: the pass of every other "
+        "arc (control_signal of the weights evaluated at the same times), for comparison; `same`: both give "
+        "E and both peaks within 1e-12.",
+        "",
+        "| configuration | events | simulate | metrics | metrics / simulate | generic | generic / simulate | same |",
+        "|---|---|---|---|---|---|---|---|",
+        *[
+            f"| {r['name']} | {r['events']} | {r['simulate']:.4f} | {r['metrics']:.4f} | {r['metrics'] / r['simulate']:.2f} "
+            f"| {r['generic']:.4f} | {r['generic'] / r['simulate']:.2f} | {r['same']} |"
+            for r in rows
+        ],
+        "",
+    ]
+    args.out.write_text("\n".join(lines))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
