@@ -5,9 +5,10 @@ of ``simulate(name, engine="exact")`` and of ``arc.metrics()`` (median of ``--re
 for comparison, the generic pass that every other arc takes (``control_signal`` of the
 weights evaluated at the metric times, in chunks), which exact arcs took before their
 closed forms of ``u`` were reduced in compiled code. Also checks that both give the same
-metrics (relative 1e-12).
+metrics (relative 1e-12), and times the continuous engine's simulation and metrics of the
+same configurations in the same process (``--cont-reps``).
 
-    python -m benchmarks.metrics_vs_simulation [--reps 5] [--out benchmarks/results_metrics.md]
+    python -m benchmarks.metrics_vs_simulation [--reps 5] [--cont-reps 1] [--out benchmarks/results_metrics.md]
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def _cpu(fn, reps: int) -> tuple[float, object]:
     return median(times), out
 
 
-def measure(reps: int) -> list[dict]:
+def measure(reps: int, cont_reps: int = 1) -> list[dict]:
     import hybrid_oc
     from hybrid_oc.metrics import _metric_times, _reduce_chunks, grid
 
@@ -56,9 +57,12 @@ def measure(reps: int) -> list[dict]:
             and np.isclose(m.peak_u, peak, rtol=1e-12, atol=0)
             and np.isclose(m.peak_u_dense, dense, rtol=1e-12, atol=0)
         )
-        rows.append({"name": name, "events": m.events, "simulate": sim, "metrics": met, "generic": gen, "same": same})
-        print(f"  {name}: simulate {sim:.4f} s, metrics {met:.4f} s ({met / sim:.2f}x), generic pass {gen:.4f} s",
-              flush=True)  # fmt: skip
+        csim, carc = _cpu(lambda name=name: hybrid_oc.simulate(name, engine="continuous"), cont_reps)
+        cmet, _ = _cpu(carc.metrics, cont_reps)
+        rows.append({"name": name, "events": m.events, "simulate": sim, "metrics": met, "generic": gen, "same": same,
+                     "c_events": len(carc.events), "c_simulate": csim, "c_metrics": cmet})  # fmt: skip
+        print(f"  {name}: simulate {sim:.4f} s, metrics {met:.4f} s ({met / sim:.2f}x), generic pass {gen:.4f} s; "
+              f"continuous {csim:.3f} + {cmet:.3f} s", flush=True)  # fmt: skip
     return rows
 
 
@@ -67,16 +71,18 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--cont-reps", type=int, default=1, help="repetitions of the continuous engine's runs")
     ap.add_argument("--out", type=Path, default=HERE / "results_metrics.md")
     args = ap.parse_args(argv)
     started = datetime.now(UTC)
     load0 = os.getloadavg()[0]
-    rows = measure(args.reps)
+    rows = measure(args.reps, args.cont_reps)
     lines = [
         "# hybrid-oc benchmarks: metrics of an exact arc vs its simulation",
         "",
         f"started {started:%Y-%m-%d %H:%M} UTC, load average {load0:.2f} at start / {os.getloadavg()[0]:.2f} at end; "
-        f"{cpu_model()}; command `python -m benchmarks.metrics_vs_simulation --reps {args.reps}`",
+        f"{cpu_model()}; command `python -m benchmarks.metrics_vs_simulation --reps {args.reps} "
+        f"--cont-reps {args.cont_reps}`",
         "",
         "CPU seconds in one process, median of the repetitions, kernels loaded. `metrics`: `arc.metrics()` "
         "(RMSE, E, peak |u| on the 1 ms grid, peak |u| on the 4x finer grid and at both sides of every jump), "
@@ -89,6 +95,18 @@ def main(argv: list[str] | None = None) -> None:
         *[
             f"| {r['name']} | {r['events']} | {r['simulate']:.4f} | {r['metrics']:.4f} | {r['metrics'] / r['simulate']:.2f} "
             f"| {r['generic']:.4f} | {r['generic'] / r['simulate']:.2f} | {r['same']} |"
+            for r in rows
+        ],
+        "",
+        "The same configurations with the continuous engine in the same process (simulation and metrics, "
+        f"median of {args.cont_reps}), against the exact engine's simulation + metrics:",
+        "",
+        "| configuration | continuous events | continuous simulate | continuous metrics | exact simulate + metrics "
+        "| continuous / exact |",
+        "|---|---|---|---|---|---|",
+        *[
+            f"| {r['name']} | {r['c_events']} | {r['c_simulate']:.3f} | {r['c_metrics']:.3f} "
+            f"| {r['simulate'] + r['metrics']:.4f} | {(r['c_simulate'] + r['c_metrics']) / (r['simulate'] + r['metrics']):.1f} |"
             for r in rows
         ],
         "",
