@@ -101,6 +101,7 @@ def test_metrics_benchmark_runs_and_both_passes_agree(tmp_path):
 
     out = tmp_path / "m.md"
     metrics_vs_simulation.main(["--reps", "1", "--out", str(out)])
-    rows = [line for line in out.read_text().splitlines() if line.startswith("| ex")]
+    first = out.read_text().split("The same configurations")[0]
+    rows = [line for line in first.splitlines() if line.startswith("| ex")]
     assert len(rows) == len(hybrid_oc.TABLE1) + len(hybrid_oc.TABLE2)
     assert all(line.rstrip().endswith("| True |") for line in rows), rows
