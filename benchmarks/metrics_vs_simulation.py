@@ -2,9 +2,9 @@
 
 For each configuration, in one process after a warm-up run (kernels loaded): the CPU time
 of ``simulate(name, engine="exact")`` and of ``arc.metrics()`` (median of ``--reps``), and,
-for comparison, the generic pass that every other arc takes (``control_signal`` of the
-weights evaluated at the metric times, in chunks), which exact arcs took before their
-closed forms of ``u`` were reduced in compiled code. Also checks that both give the same
+for comparison, the pass that every other arc takes (``metrics(closed_forms=False)``:
+``control_signal`` of the weights evaluated at the metric times, in chunks), which exact
+arcs took before their closed forms of ``u`` were reduced in compiled code. Also checks that both give the same
 metrics (relative 1e-12), and times the continuous engine's simulation and metrics of the
 same configurations in the same process (``--cont-reps``).
 
@@ -34,32 +34,19 @@ def _cpu(fn, reps: int) -> tuple[float, object]:
     return median(times), out
 
 
-def measure(reps: int, cont_reps: int = 1) -> list[dict]:
+def measure(reps: int, cont_reps: int = 1, configs: list[str] | None = None) -> list[dict]:
     import hybrid_oc
-    from hybrid_oc.metrics import _metric_times, _reduce_chunks, grid
 
     rows = []
     hybrid_oc.simulate("ex1-setc-a1", engine="exact").metrics()  # load the kernels
-    for name in [*hybrid_oc.TABLE1, *hybrid_oc.TABLE2]:
+    for name in configs or [*hybrid_oc.TABLE1, *hybrid_oc.TABLE2]:
         sim, arc = _cpu(lambda name=name: hybrid_oc.simulate(name, engine="exact"), reps)
         met, m = _cpu(arc.metrics, reps)
-
-        def generic(arc=arc):
-            T = float(arc.t_final)
-            tk = grid(T, 1e-3)
-            fine = np.linspace(0.0, T, 4 * tk.size + 1)
-            times, g, j = _metric_times(tk, fine, np.asarray(arc.jump_times, float))
-            return _reduce_chunks(arc, arc.trajectory.evaluator(), times, g, j, 4096), tk.size
-
-        gen, ((_, effort, peak, dense), M) = _cpu(generic, reps)
-        same = bool(
-            np.isclose(m.effort, effort / M, rtol=1e-12, atol=0)
-            and np.isclose(m.peak_u, peak, rtol=1e-12, atol=0)
-            and np.isclose(m.peak_u_dense, dense, rtol=1e-12, atol=0)
-        )
+        gen, g = _cpu(lambda arc=arc: arc.metrics(closed_forms=False), reps)
+        same = all(np.isclose(getattr(m, k), getattr(g, k), rtol=1e-12, atol=0) for k in ("rmse", "effort", "peak_u", "peak_u_dense"))
         csim, carc = _cpu(lambda name=name: hybrid_oc.simulate(name, engine="continuous"), cont_reps)
         cmet, _ = _cpu(carc.metrics, cont_reps)
-        rows.append({"name": name, "events": m.events, "simulate": sim, "metrics": met, "generic": gen, "same": same,
+        rows.append({"name": name, "events": m.events, "simulate": sim, "metrics": met, "generic": gen, "same": bool(same),
                      "c_events": len(carc.events), "c_simulate": csim, "c_metrics": cmet})  # fmt: skip
         print(f"  {name}: simulate {sim:.4f} s, metrics {met:.4f} s ({met / sim:.2f}x), generic pass {gen:.4f} s; "
               f"continuous {csim:.3f} + {cmet:.3f} s", flush=True)  # fmt: skip
@@ -72,11 +59,12 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--cont-reps", type=int, default=1, help="repetitions of the continuous engine's runs")
+    ap.add_argument("--configs", default="", help="comma-separated configurations (default: Tables 1-2)")
     ap.add_argument("--out", type=Path, default=HERE / "results_metrics.md")
     args = ap.parse_args(argv)
     started = datetime.now(UTC)
     load0 = os.getloadavg()[0]
-    rows = measure(args.reps, args.cont_reps)
+    rows = measure(args.reps, args.cont_reps, [c for c in args.configs.split(",") if c] or None)
     lines = [
         "# hybrid-oc benchmarks: metrics of an exact arc vs its simulation",
         "",
@@ -87,8 +75,8 @@ def main(argv: list[str] | None = None) -> None:
         "CPU seconds in one process, median of the repetitions, kernels loaded. `metrics`: `arc.metrics()` "
         "(RMSE, E, peak |u| on the 1 ms grid, peak |u| on the 4x finer grid and at both sides of every jump), "
         "from the node records' closed forms of u reduced in compiled code; `generic`: the pass of every other "
-        "arc (control_signal of the weights evaluated at the same times), for comparison; `same`: both give "
-        "E and both peaks within 1e-12.",
+        "arc (`metrics(closed_forms=False)`: control_signal of the weights evaluated at the same times), for "
+        "comparison; `same`: both give RMSE, E and both peaks within 1e-12.",
         "",
         "| configuration | events | simulate | metrics | metrics / simulate | generic | generic / simulate | same |",
         "|---|---|---|---|---|---|---|---|",

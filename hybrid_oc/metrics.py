@@ -12,11 +12,12 @@ jump (an estimate of ``sup |u|``).
 Exact versions replace the sample means by time averages over ``[0, T]``
 (``(1/T) integral``); they do not depend on the grid.
 
-:func:`arc_metrics` computes all of them from a hybrid arc in one forward pass over the
-union of the grid, the finer grid and the jump instants (``O(events + points)``); for an
-exact arc, from the engine's own closed forms of ``u``. A run
-that stopped before the first sample (or an arc whose state is not finite) gets NaN
-metrics with the reason in :attr:`Metrics.note`, never an exception.
+:func:`arc_metrics` computes all of them from a hybrid arc: ``u`` in one forward pass
+over the union of the grid, the finer grid and the jump instants (``O(events +
+points)``), for an exact arc from the engine's own closed forms of ``u``, and ``xs - c``
+in one pass over the grid. A run that stopped before the first sample, an arc stored
+without its trajectory or one whose state is not finite gets NaN grid metrics with the
+reason in :attr:`Metrics.note`, never an exception.
 """
 
 from __future__ import annotations
@@ -29,14 +30,15 @@ import numpy as np
 
 from hybrid_oc.errors import ConfigError
 
-__all__ = ["CHUNK_CELLS", "MAX_GRID", "Metrics", "arc_metrics", "exact_from_integrals", "grid"]
+__all__ = ["CHUNK_CELLS", "MAX_GRID", "Metrics", "arc_metrics", "exact_from_integrals", "grid", "metric_times"]
 
 #: Largest metric grid (samples) :func:`arc_metrics` evaluates; it also evaluates a grid
 #: four times finer, so this bounds its work and keeps its memory to ``O(chunk (n + m))``.
 MAX_GRID = 50_000_000
 
-#: Largest ``times x (n + m)`` block :func:`arc_metrics` evaluates at once (a chunk of
-#: ``chunk`` times is cut to fit: 4096 times of a 10^5-node network would be 16 GB).
+#: Largest block of values (``times x (n + m)`` weights and controls, ``times x n``
+#: broadcasts) :func:`arc_metrics` evaluates at once: a chunk of ``chunk`` times is cut to
+#: fit (4096 times of a 10^5-node network would be 16 GB).
 CHUNK_CELLS = 1 << 22
 
 
@@ -95,16 +97,19 @@ def grid(horizon: float, Ts: float) -> np.ndarray:
     return np.arange(M) * Ts
 
 
-def _metric_times(tk: np.ndarray, fine: np.ndarray, jt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The sorted union of the grid ``tk``, the finer grid and the jump times, with masks
-    of the grid points and of the jump instants among them (``O(points + jumps)`` when
-    the finer grid holds the grid, as ``linspace`` does for ``Ts`` dividing ``T``)."""
+def metric_times(horizon: float, Ts: float, jump_times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(tk, times, on_grid, at_jump)``: the grid, the sorted union of the grid, the grid
+    four times finer (``peak_u_dense``) and the jump instants, and masks of the grid points
+    and of the jump instants among ``times`` (``O(points + jumps)`` when ``Ts`` divides the
+    horizon: the finer grid then holds the grid)."""
+    tk = grid(horizon, Ts)
     M = tk.size
-    if fine.size == 4 * M + 1 and np.array_equal(fine[: 4 * M : 4], tk):
+    fine = np.linspace(0.0, horizon, 4 * M + 1)
+    if np.array_equal(fine[: 4 * M : 4], tk):
         base = fine
     else:
         base = np.union1d(tk, fine)
-    ju = np.unique(jt)
+    ju = np.unique(np.asarray(jump_times, float))
     pos = np.searchsorted(base, ju)
     present = base[np.minimum(pos, base.size - 1)] == ju
     times = np.insert(base, pos[~present], ju[~present]) if not present.all() else base
@@ -112,7 +117,7 @@ def _metric_times(tk: np.ndarray, fine: np.ndarray, jt: np.ndarray) -> tuple[np.
     on_grid[np.searchsorted(times, tk)] = True
     at_jump = np.zeros(times.size, dtype=bool)
     at_jump[np.searchsorted(times, ju)] = True
-    return times, on_grid, at_jump
+    return tk, times, on_grid, at_jump
 
 
 def _max(v: np.ndarray) -> float:
@@ -121,9 +126,10 @@ def _max(v: np.ndarray) -> float:
 
 
 def _grid_errors(arc: Any, tk: np.ndarray) -> np.ndarray:
-    """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid."""
+    """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid, in blocks of at most
+    ``CHUNK_CELLS`` entries."""
     sq = np.zeros(arc.network.n)
-    chunk = max(1, CHUNK_CELLS // (4 * arc.network.n))  # (times, n) blocks of a few MB
+    chunk = max(1, CHUNK_CELLS // arc.network.n)
     with np.errstate(invalid="ignore", over="ignore"):
         for lo in range(0, tk.size, chunk):
             t = tk[lo : lo + chunk]
@@ -134,39 +140,36 @@ def _grid_errors(arc: Any, tk: np.ndarray) -> np.ndarray:
 
 def _reduce_chunks(
     arc: Any, evaluator: Any, times: np.ndarray, on_grid: np.ndarray, at_jump: np.ndarray, chunk: int
-) -> tuple[np.ndarray, float, float, float]:
-    """The grid sums and peaks from ``u = control_signal`` of the evaluated weights, one
-    forward pass over ``times`` in chunks: ``(sq_err per node, sum u^2, peak, peak_dense)``."""
+) -> tuple[float, float, float]:
+    """``(sum of u^2 on the grid, peak on the grid, peak_dense)`` from ``u =
+    control_signal`` of the evaluated weights, one forward pass over ``times`` in chunks
+    of at most ``chunk`` times and ``CHUNK_CELLS`` entries."""
     net = arc.network
     n, m = net.n, net.m
     chunk = max(1, min(chunk, CHUNK_CELLS // (n + m)))
     roles = arc.automaton.roles
-    sq = np.zeros(n)
     effort = 0.0
-    peak = 0.0
-    peak_dense = 0.0
+    peak = np.zeros(1)
+    peak_dense = np.zeros(1)
     with np.errstate(invalid="ignore", over="ignore"):
         for lo in range(0, times.size, chunk):
             t = times[lo : lo + chunk]
             w = roles.effective(evaluator.evaluate(t, rows=slice(n, n + m)))
             c = np.asarray(arc.command.value(t), float)
-            xs = arc.xs(t)
-            u = arc.control_from(w, xs, c)
+            u = arc.control_from(w, arc.xs(t), c)
             g = on_grid[lo : lo + chunk]
             if g.any():
-                err = xs[g] - c[g][:, None]
-                sq += np.sum(err**2, axis=0)
                 effort += float(np.sum(u[g] ** 2))
-                peak = max(peak, float(np.max(np.abs(u[g]))))
-            peak_dense = max(peak_dense, float(np.max(np.abs(u))))
+                peak = np.maximum(peak, _max(np.abs(u[g])))  # NaN, once any value is
+            peak_dense = np.maximum(peak_dense, _max(np.abs(u)))
             j = at_jump[lo : lo + chunk]
             if j.any():
                 u_left = arc.control_from(w[j], arc.xs(t[j], side="left"), c[j])
-                peak_dense = max(peak_dense, float(np.max(np.abs(u_left))))
-    return sq, effort, peak, peak_dense
+                peak_dense = np.maximum(peak_dense, _max(np.abs(u_left)))
+    return effort, float(peak[0]), float(peak_dense[0])
 
 
-def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
+def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096, closed_forms: bool = True) -> Metrics:
     """The paper's metrics of a hybrid arc on the grid ``t_k = k Ts`` and their exact versions.
 
     ``rmse``/``effort``/``peak_u`` follow the paper's grid definitions (docs/model.md,
@@ -177,12 +180,15 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
     engine's node records) reduces them per node in one compiled pass, memory
     ``O(n + points)``; any other arc is one forward pass of ``control_signal`` over the
     evaluated weights, in chunks of ``chunk`` times (at most ``CHUNK_CELLS / (n + m)``),
-    memory ``O(chunk (n + m))``.
+    memory ``O(chunk (n + m))``. ``closed_forms=False`` makes every arc take that pass
+    (a cross-check: both agree to rounding).
     """
     if isinstance(Ts, bool) or not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
         raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"`chunk` must be an integer >= 1 (got {chunk!r}).")
+    if not isinstance(closed_forms, bool):
+        raise ConfigError(f"`closed_forms` must be true or false (got {closed_forms!r}).")
     T = float(arc.t_final)
     counts = arc.counts()
     events = int(counts.sum())
@@ -198,22 +204,24 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
             f"`Ts` = {Ts!r} puts {T / Ts:.3g} samples on [0, {T:g}] s, more than MAX_GRID = {MAX_GRID:.0e}: "
             "use a larger `Ts`."
         )
-    tk = grid(T, Ts)
-    M = tk.size
+    M = grid(T, Ts).size
     nan = math.nan
     if M == 0:
         return Metrics(nan, nan, events, nan, per_node, rmse_x, effort_x, nan, float(Ts), T,
                        note=f"no sample of the grid Ts = {Ts:g} s lies in [0, t_final = {T:g} s)")
-    fine = np.linspace(0.0, T, 4 * M + 1)
-    times, on_grid, at_jump = _metric_times(tk, fine, np.asarray(arc.jump_times, float))
+    if arc.trajectory is None:
+        return Metrics(nan, nan, events, nan, per_node, rmse_x, effort_x, nan, float(Ts), T,
+                       note="the arc stores no trajectory (run with store=False): only the exact versions "
+                       "and the event counts are defined")  # fmt: skip
+    tk, times, on_grid, at_jump = metric_times(T, Ts, arc.jump_times)
     evaluator = arc.trajectory.evaluator()
-    stats = evaluator.control_stats(times, on_grid, times[at_jump])
+    stats = evaluator.control_stats(times, on_grid, times[at_jump]) if closed_forms else None
     if stats is not None:  # the trajectory's closed forms of u, reduced without storing them
         sq_u, peak_u, peak_all = stats
         effort, peak, peak_dense = float(np.sum(sq_u)), _max(peak_u), _max(peak_all)
-        sq = _grid_errors(arc, tk)
     else:
-        sq, effort, peak, peak_dense = _reduce_chunks(arc, evaluator, times, on_grid, at_jump, chunk)
+        effort, peak, peak_dense = _reduce_chunks(arc, evaluator, times, on_grid, at_jump, chunk)
+    sq = _grid_errors(arc, tk)
     rmse = float(np.mean(np.sqrt(sq / M)))
     effort /= M
     note = ""

@@ -464,12 +464,13 @@ class HybridArc:
         return out[0] if scalar else out
 
     # ------------------------------------------------------------------ metrics
-    def metrics(self, Ts: float = 1e-3, *, chunk: int = 4096) -> Metrics:
+    def metrics(self, Ts: float = 1e-3, *, chunk: int = 4096, closed_forms: bool = True) -> Metrics:
         """The paper's metrics on the grid ``t_k = k Ts`` and their exact versions.
 
-        See :func:`hybrid_oc.metrics.arc_metrics` (one forward pass over the arc).
+        See :func:`hybrid_oc.metrics.arc_metrics` (``closed_forms=False``: ``u`` from
+        ``control_signal`` of the evaluated weights on every arc, a cross-check).
         """
-        return arc_metrics(self, Ts, chunk=chunk)
+        return arc_metrics(self, Ts, chunk=chunk, closed_forms=closed_forms)
 
     # ------------------------------------------------------------------ save / load
     def metadata(self) -> dict[str, Any]:

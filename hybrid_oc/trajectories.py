@@ -12,7 +12,10 @@ Each engine leaves its trajectory in its own compact form:
 Every trajectory answers ``evaluate(t, rows)`` at sorted times in one forward pass,
 ``O(steps or events + len(t))``, and hands out an :meth:`evaluator` that keeps its place
 between calls, so a long evaluation (the metrics on the 1 ms grid, say) can be made in
-chunks of increasing times without starting over.
+chunks of increasing times without starting over. An evaluator's ``control_stats`` gives
+the sums of ``u_i^2`` and the peaks of ``|u_i|`` the metrics need from the trajectory's own
+closed forms of ``u`` (an exact arc's node records), or None (then the metrics evaluate
+``control_signal`` of the weights).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.automaton import HybridAutomaton
-from hybrid_oc.closedform.history import AnchorLog
+from hybrid_oc.closedform.history import NODE_U, NODE_X, AnchorLog
 from hybrid_oc.closedform.machine import ClosedFormMachine
 from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.errors import ConfigError
@@ -39,9 +42,9 @@ __all__ = [
 ]
 
 
-def _check_span(t: np.ndarray, lo: float, hi: float, slack: float = 1e-12) -> None:
+def _check_span(t: np.ndarray, lo: float, hi: float, slack: float = 1e-12, name: str = "t") -> None:
     if t.size and (t[0] < lo - 1e-12 or t[-1] > hi + slack):
-        raise ConfigError(f"`t` must lie in the arc's time span [{lo}, {hi}] (got [{t.min()}, {t.max()}]).")
+        raise ConfigError(f"`{name}` must lie in the arc's time span [{lo}, {hi}] (got [{t.min()}, {t.max()}]).")
 
 
 def automaton_from_metadata(meta: dict[str, Any]) -> HybridAutomaton:
@@ -70,12 +73,6 @@ class _Stateless:
 
     def evaluator(self) -> _Stateless:
         return self
-
-    def controls(self, t: np.ndarray, side: str = "right") -> np.ndarray | None:
-        """The control signals ``u`` at sorted times from the trajectory's own closed
-        forms, shape (K, n), or None when it has none (then ``u`` is ``control_signal``
-        of the evaluated weights)."""
-        return None
 
     def control_stats(
         self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
@@ -335,7 +332,6 @@ class GridTrajectory(_Stateless):
 class _ExactEvaluator:
     """Forward replay of an exact arc: keeps the machine between calls (times increase)."""
 
-    controls = _Stateless.controls
     control_stats = _Stateless.control_stats
 
     def __init__(self, traj: ExactTrajectory) -> None:
@@ -418,7 +414,9 @@ class _LogEvaluator(_Stateless):
                 k = tr.node_log.lookup(tb, want_x)
                 s = tb[:, None] - time[k]
                 r = rec[k]
-                y[lo : lo + block, want_x] = r[..., 0] + np.einsum("knb,knb->kn", r[..., 1:], self.u_basis.integrals(s))
+                y[lo : lo + block, want_x] = r[..., NODE_X] + np.einsum(
+                    "knb,knb->kn", r[..., NODE_U:], self.u_basis.integrals(s)
+                )
             if want_e.size:
                 _, time, rec, _ = tr.edge_log.arrays()
                 k = tr.edge_log.lookup(tb, want_e)
@@ -428,30 +426,25 @@ class _LogEvaluator(_Stateless):
                     y[lo : lo + block, off + want_e] = np.einsum("keb,keb->ke", r, B)
         return y[:, idx]
 
-    def controls(self, t: np.ndarray, side: str = "right") -> np.ndarray:
-        """``u(t)`` (right-continuous, or the left limits if ``side="left"``) from the node
-        records: the engine's own closed form of ``u_i`` on its basis
-        (:func:`hybrid_oc.closedform.log_kernels.log_values`), shape (K, n)."""
-        from hybrid_oc.closedform.log_kernels import log_values
-
-        t = np.ascontiguousarray(t, dtype=float)
-        _check_span(t, 0.0, self.traj.horizon, slack=1e-9)
-        out = np.empty((t.size, self.traj.aut.n))
-        log_values(t, side == "left", *self._u_tables(), out)
-        return out
-
     def control_stats(
         self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_Stateless.control_stats` from the node records: each holds the engine's
+        own closed form of ``u_i`` until the node's next record, reduced per node in one
+        compiled pass (:func:`hybrid_oc.closedform.log_kernels.log_square_peak`)."""
         from hybrid_oc.closedform.log_kernels import log_square_peak
 
         t = np.ascontiguousarray(t, dtype=float)
         t_left = np.ascontiguousarray(t_left, dtype=float)
-        for arr in (t, t_left):
-            _check_span(arr, 0.0, self.traj.horizon, slack=1e-9)
+        on_grid = np.ascontiguousarray(on_grid, dtype=np.bool_)
+        if on_grid.shape != t.shape:
+            raise ConfigError(f"`on_grid` must have the shape of `t` {t.shape} (got {on_grid.shape}).")
+        for name, arr in (("t", t), ("t_left", t_left)):
+            if arr.ndim != 1 or np.any(np.diff(arr) < 0):
+                raise ConfigError(f"`{name}` must be a sorted 1-D array of times.")
+            _check_span(arr, 0.0, self.traj.horizon, slack=1e-9, name=name)
         n = self.traj.aut.n
         sq, peak, peak_all = np.empty(n), np.empty(n), np.empty(n)
-        on_grid = np.ascontiguousarray(on_grid, dtype=np.bool_)
         log_square_peak(t, on_grid, t_left, *self._u_tables(), sq, peak, peak_all)
         return sq, peak, peak_all
 
@@ -463,7 +456,7 @@ class _LogEvaluator(_Stateless):
         if self._groups is None:
             self._groups = rate_groups(self.u_basis)
         _, time, rec, offsets = self.traj.node_log.arrays()
-        return (offsets, time, rec, 1, *self._groups)
+        return (offsets, time, rec, NODE_U, *self._groups)
 
 
 class ExactTrajectory:

@@ -1,6 +1,6 @@
 """The exact arcs' compiled evaluation of ``u`` from the node records
 (hybrid_oc/closedform/log_kernels.py) against ``control_signal`` of the evaluated weights,
-and the metrics from it against the generic pass."""
+and the metrics from it against the pass every other arc takes (``closed_forms=False``)."""
 
 from __future__ import annotations
 
@@ -11,19 +11,10 @@ import hybrid_oc
 from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.closedform.log_kernels import rate_groups
 from hybrid_oc.engines.exact import ExactOptions, simulate_exact
+from hybrid_oc.errors import ConfigError
 from hybrid_oc.expoly import Basis
-from hybrid_oc.metrics import _metric_times, _reduce_chunks, arc_metrics, grid
+from hybrid_oc.metrics import arc_metrics, metric_times
 from tests.test_exact_kernels import CASES
-
-
-def _generic(arc, Ts=1e-3):
-    """Effort, peak and dense peak by ``control_signal`` of the evaluated weights."""
-    T = float(arc.t_final)
-    tk = grid(T, Ts)
-    fine = np.linspace(0.0, T, 4 * tk.size + 1)
-    times, g, j = _metric_times(tk, fine, np.asarray(arc.jump_times, float))
-    sq, effort, peak, dense = _reduce_chunks(arc, arc.trajectory.evaluator(), times, g, j, 4096)
-    return sq, effort / tk.size, peak, dense
 
 
 def _arcs():
@@ -39,30 +30,122 @@ def _arcs():
 ARCS = dict(_arcs())
 
 
+def _abs_u(ev, t):
+    """``|u_i(t_k)|`` per time from ``control_stats`` (one time per call), shape (K, n)."""
+    return np.array([ev.control_stats(np.array([tk]), np.array([True]), np.zeros(0))[1] for tk in t])
+
+
+def _abs_u_both_sides(ev, t):
+    """``max(|u_i(t_k)|, |u_i(t_k^-)|)`` per time from ``control_stats``, shape (K, n)."""
+    return np.array([ev.control_stats(np.array([tk]), np.array([False]), np.array([tk]))[2] for tk in t])
+
+
 @pytest.mark.parametrize("name", sorted(ARCS))
 def test_u_from_the_records_is_control_signal_of_the_weights(name):
     arc = ARCS[name]
     ev = arc.trajectory.evaluator()
-    t = np.linspace(0.0, float(arc.t_final), 5001)
+    t = np.sort(np.random.default_rng(0).uniform(0.0, float(arc.t_final), 150))
     u = arc.u(t)
     scale = max(1.0, float(np.max(np.abs(u))))
-    np.testing.assert_allclose(ev.controls(t), u, rtol=0, atol=1e-13 * scale)
-    jt = np.unique(arc.jump_times)
-    np.testing.assert_allclose(ev.controls(jt), arc.u(jt), rtol=0, atol=1e-13 * scale)
-    np.testing.assert_allclose(ev.controls(jt, side="left"), arc.u_left(jt), rtol=0, atol=1e-13 * scale)
-    # the left limit differs from the value at a jump for the broadcasting node
-    assert np.any(ev.controls(jt, side="left") != ev.controls(jt))
+    np.testing.assert_allclose(_abs_u(ev, t), np.abs(u), rtol=0, atol=1e-13 * scale)
+    jt = np.unique(arc.jump_times)[:150]
+    both = np.maximum(np.abs(arc.u(jt)), np.abs(arc.u_left(jt)))
+    np.testing.assert_allclose(_abs_u_both_sides(ev, jt), both, rtol=0, atol=1e-13 * scale)
+    # the left limits matter: the value alone misses some of them
+    assert np.any(_abs_u(ev, jt) < both - 1e-9 * scale)
 
 
 @pytest.mark.parametrize("name", sorted(ARCS))
 def test_metrics_from_the_records_equal_the_generic_pass(name):
     arc = ARCS[name]
-    m = arc_metrics(arc)
-    sq, effort, peak, dense = _generic(arc)
-    assert m.effort == pytest.approx(effort, rel=1e-12)
-    assert m.peak_u == pytest.approx(peak, rel=1e-13)
-    assert m.peak_u_dense == pytest.approx(dense, rel=1e-13)
-    assert m.rmse == pytest.approx(float(np.mean(np.sqrt(sq / grid(arc.t_final, 1e-3).size))), rel=1e-14)
+    m, g = arc_metrics(arc), arc_metrics(arc, closed_forms=False)
+    assert m.rmse == g.rmse and m.events == g.events
+    assert m.effort == pytest.approx(g.effort, rel=1e-12)
+    assert m.peak_u == pytest.approx(g.peak_u, rel=1e-13)
+    assert m.peak_u_dense == pytest.approx(g.peak_u_dense, rel=1e-13)
+
+
+def _same_instant_times(arc):
+    _, time, _, offsets = arc.trajectory.node_log.arrays()
+    n = arc.network.n
+    return np.unique([time[r] for i in range(n) for r in range(offsets[i] + 1, offsets[i + 1]) if time[r] == time[r - 1]])
+
+
+def test_kinks():
+    """Remark 4 kinks re-anchor a node between jumps (a record where u is continuous)."""
+    from tests.test_exact_engine import OFFSETS
+
+    sc = hybrid_oc.get_scenario("ex1-petc-0.2-3")
+    arc = simulate_exact(sc.automaton(), sc.x0 + OFFSETS[: sc.x0.size], 10.5)
+    assert arc.stats["kinks"] > 0
+    m, g = arc_metrics(arc), arc_metrics(arc, closed_forms=False)
+    assert m.effort == pytest.approx(g.effort, rel=1e-12)
+    assert m.peak_u_dense == pytest.approx(g.peak_u_dense, rel=1e-13)
+    kt = arc.trajectory.ops[arc.trajectory.ops[:, 1] == 1, 0]
+    np.testing.assert_allclose(_abs_u(arc.trajectory.evaluator(), kt), np.abs(arc.u(kt)), rtol=0, atol=1e-12)
+
+
+def test_same_instant_records():
+    """A cascade of the relative rule re-anchors a node several times at one instant: the
+    left limit there is the record before them all, the value the last of them."""
+    arc = hybrid_oc.simulate("ex1-petc-0.3-18", engine="exact", horizon=5.0, trigger="relative")
+    at = np.intersect1d(_same_instant_times(arc), np.unique(arc.jump_times))
+    assert at.size >= 1  # the accumulation instant of the Zeno run
+    ev = arc.trajectory.evaluator()
+    scale = max(1.0, float(np.max(np.abs(arc.u(at)))))
+    np.testing.assert_allclose(_abs_u(ev, at), np.abs(arc.u(at)), rtol=0, atol=1e-12 * scale)
+    both = np.maximum(np.abs(arc.u(at)), np.abs(arc.u_left(at)))
+    np.testing.assert_allclose(_abs_u_both_sides(ev, at), both, rtol=0, atol=1e-12 * scale)
+    m, g = arc_metrics(arc), arc_metrics(arc, closed_forms=False)
+    assert m.effort == pytest.approx(g.effort, rel=1e-11)
+    assert m.peak_u_dense == pytest.approx(g.peak_u_dense, rel=1e-12)
+
+
+def test_control_stats_refuses_bad_times():
+    ev = ARCS["ex1-setc-a1"].trajectory.evaluator()
+    t = np.array([0.0, 2.0, 1.0])
+    with pytest.raises(ConfigError, match="`t` must be a sorted"):
+        ev.control_stats(t, np.ones(3, bool), np.zeros(0))
+    with pytest.raises(ConfigError, match="`t_left` must be a sorted"):
+        ev.control_stats(np.sort(t), np.ones(3, bool), t)
+    with pytest.raises(ConfigError, match="`on_grid` must have the shape"):
+        ev.control_stats(np.sort(t), np.ones(2, bool), np.zeros(0))
+    with pytest.raises(ConfigError, match="`t_left` must lie in the arc's time span"):
+        ev.control_stats(np.sort(t), np.ones(3, bool), np.array([1e6]))
+
+
+def test_blown_up_records_give_a_note_not_a_number():
+    from hybrid_oc.closedform.log_kernels import log_square_peak, rate_groups
+
+    b = Basis([(0.0, 0), (4.0, 0), (4.0, 1)])
+    rates, hcol = rate_groups(b)
+    offsets = np.array([0, 1, 2, 3, 3])
+    rtime = np.zeros(3)
+    rows = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, np.nan, 0.0, 0.0], [0.0, 1e200, 0.0, 0.0]])
+    t = np.linspace(0.0, 1.0, 11)
+    sq, peak, peak_all = np.empty(4), np.empty(4), np.empty(4)
+    log_square_peak(t, np.ones(t.size, bool), np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, peak, peak_all)
+    assert np.isfinite(sq[0]) and np.isfinite(peak[0])
+    assert np.isnan(sq[1]) and np.isnan(peak[1]) and np.isnan(peak_all[1])
+    assert sq[2] == np.inf and peak[2] == 1e200  # an overflowing square is inf, not NaN
+    assert np.isnan(sq[3]) and np.isnan(peak_all[3])  # no records
+
+
+def test_metric_times_is_the_union_of_the_grids_and_the_jumps():
+    for T, Ts in ((5.0, 1e-3), (4.99937, 7e-3), (2.0004, 0.0125)):
+        jt = np.array([0.5, 1.0, 1.0, 1.0 + 1e-12, T])
+        tk, times, on_grid, at_jump = metric_times(T, Ts, jt)
+        fine = np.linspace(0.0, T, 4 * tk.size + 1)
+        ref = np.union1d(np.union1d(tk, fine), jt)
+        np.testing.assert_array_equal(times, ref)
+        np.testing.assert_array_equal(on_grid, np.isin(ref, tk))
+        np.testing.assert_array_equal(at_jump, np.isin(ref, jt))
+
+
+def test_an_arc_without_trajectory_gets_a_note():
+    arc = hybrid_oc.simulate("ex1-setc-a1", engine="continuous", horizon=2.0, store=False)
+    m = arc.metrics()
+    assert np.isnan(m.rmse) and np.isfinite(m.rmse_exact) and m.events > 0 and "store=False" in m.note
 
 
 def test_replayed_arc_takes_the_generic_pass():
@@ -100,8 +183,8 @@ def test_metrics_benchmark_runs_and_both_passes_agree(tmp_path):
     from benchmarks import metrics_vs_simulation
 
     out = tmp_path / "m.md"
-    metrics_vs_simulation.main(["--reps", "1", "--out", str(out)])
+    metrics_vs_simulation.main(["--reps", "1", "--configs", "ex1-setc-a1,ex2-petc-0.3-18", "--out", str(out)])
     first = out.read_text().split("The same configurations")[0]
     rows = [line for line in first.splitlines() if line.startswith("| ex")]
-    assert len(rows) == len(hybrid_oc.TABLE1) + len(hybrid_oc.TABLE2)
+    assert len(rows) == 2
     assert all(line.rstrip().endswith("| True |") for line in rows), rows

@@ -12,7 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["AnchorLog"]
+__all__ = ["NODE_U", "NODE_X", "AnchorLog"]
+
+#: Columns of a node record's row: ``x_i`` at the anchor, then the coefficients of ``u_i``
+#: on the machine's ``u`` basis (an edge record's row holds the coefficients of
+#: ``gamma``, ``theta``, ``a`` on the weight basis, in blocks of its length).
+NODE_X, NODE_U = 0, 1
 
 
 class AnchorLog:

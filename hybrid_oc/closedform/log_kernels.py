@@ -3,15 +3,17 @@
 An :class:`~hybrid_oc.closedform.history.AnchorLog` keeps, per item (node or edge), every
 re-anchoring of its closed form: a record ``(t_a, row)`` whose coefficients ``c_q`` on a
 :class:`~hybrid_oc.expoly.Basis` give ``f(t) = sum_q c_q (t - t_a)^{p_q} e^{-lam_q (t - t_a)}``
-until the item's next record. :func:`log_values` evaluates that sum for every item at
-sorted times in one forward scan per item, ``O(items * (log records + times))`` plus the records passed, with one
-exponential per distinct rate and the powers of each rate by Horner's rule (no ``pow``):
+until the item's next record. :func:`log_square_peak` evaluates that sum for every item
+at sorted times in one forward scan per item, ``O(items * (log records + times) +
+records)``, with one exponential per distinct rate and the powers of each rate by
+Horner's rule (no ``pow``):
 
 ``f = sum_g e^{-lam_g s} (c_{g,P} s + ... ) s + c_{g,0}``, rates ``lam_g`` ascending.
 
-It is the exact arcs' evaluation of the control signal ``u`` for the metrics
-(:mod:`hybrid_oc.metrics`); :func:`rate_groups` tabulates a basis for it.
-tests/test_log_kernels.py checks it against ``Basis.values`` (to rounding).
+and reduces it to the sums of squares and peaks the metrics need. It is the exact arcs'
+evaluation of the control signal ``u`` for the metrics (:mod:`hybrid_oc.metrics`);
+:func:`rate_groups` tabulates a basis for it. tests/test_log_kernels.py checks it against
+``control_signal`` of the evaluated weights (to rounding).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numba import njit
 
 from hybrid_oc.expoly import Basis
 
-__all__ = ["log_square_peak", "log_values", "rate_groups"]
+__all__ = ["log_square_peak", "rate_groups"]
 
 
 def rate_groups(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
@@ -73,46 +75,22 @@ def _peak(peak, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def log_values(t, left, offsets, rtime, rows, col0, rates, hcol, out):  # pragma: no cover - compiled
-    """``out[k, i]`` = item ``i``'s closed form at ``t[k]`` (``t`` sorted).
-
-    The record in force is the last one anchored at ``t_a <= t`` (right-continuous), or
-    at ``t_a < t`` when ``left`` (the left limit at a jump); before an item's first
-    record, its first record. ``offsets`` (items + 1,) delimits each item's records in
-    ``rtime``/``rows`` (in time order); the coefficients are ``rows[r, col0 + q]``.
-    An item without records gives NaN.
-    """
-    K = t.size
-    for i in range(offsets.size - 1):
-        lo, hi = offsets[i], offsets[i + 1]
-        if lo == hi:
-            for k in range(K):
-                out[k, i] = np.nan
-            continue
-        if K == 0:
-            continue
-        r = _record_at(rtime, lo, hi, t[0], left)
-        for k in range(K):
-            tk = t[k]
-            if left:
-                while r + 1 < hi and rtime[r + 1] < tk:
-                    r += 1
-            else:
-                while r + 1 < hi and rtime[r + 1] <= tk:
-                    r += 1
-            out[k, i] = _value(rows, r, col0, rates, hcol, tk - rtime[r])
-
-
-@njit(cache=True)
 def log_square_peak(t, on_grid, t_left, offsets, rtime, rows, col0, rates, hcol, sq, peak, peak_all):  # pragma: no cover
     """Per item ``i``, without storing the values (memory ``O(items)``):
 
-    * ``sq[i]``: the sum of ``f_i(t_k)^2`` over the times with ``on_grid[k]`` (compensated);
+    * ``sq[i]``: the sum of ``f_i(t_k)^2`` over the times with ``on_grid[k]``
+      (compensated; ``inf`` if a square overflows);
     * ``peak[i]``: ``max |f_i(t_k)|`` over those times;
-    * ``peak_all[i]``: ``max |f_i|`` over all of ``t`` (right-continuous) and the left
-      limits at the sorted times ``t_left``.
+    * ``peak_all[i]``: ``max |f_i|`` over all of ``t`` and the left limits at the times of
+      the sorted ``t_left`` where item ``i`` has a record (elsewhere ``f_i`` is continuous
+      and its left limit is its value, already among ``t`` when ``t_left`` is part of it).
 
-    Values as in :func:`log_values`; a NaN value makes the peaks NaN (and ``sq``).
+    ``t`` is sorted. The record in force at a time is the last one anchored at or before
+    it (right-continuous), for a left limit the last one anchored strictly before it;
+    before an item's first record, its first record. ``offsets`` (items + 1,) delimits
+    each item's records in ``rtime``/``rows`` (in time order); the coefficients are
+    ``rows[r, col0 + q]``. A NaN value makes the peaks NaN; an item without records gets
+    NaN.
     """
     K = t.size
     for i in range(offsets.size - 1):
@@ -134,17 +112,21 @@ def log_square_peak(t, on_grid, t_left, offsets, rtime, rows, col0, rates, hcol,
                     if on_grid[k]:  # Neumaier's compensated sum
                         y = v * v
                         tot = acc + y
-                        comp += (acc - tot) + y if abs(acc) >= abs(y) else (y - tot) + acc
+                        if math.isfinite(tot):
+                            comp += (acc - tot) + y if abs(acc) >= abs(y) else (y - tot) + acc
                         acc = tot
                         pk = _peak(pk, v)
                     pa = _peak(pa, v)
-            if t_left.size:
-                r = _record_at(rtime, lo, hi, t_left[0], True)
-                for k in range(t_left.size):
-                    tk = t_left[k]
-                    while r + 1 < hi and rtime[r + 1] < tk:
-                        r += 1
-                    pa = _peak(pa, _value(rows, r, col0, rates, hcol, tk - rtime[r]))
-        sq[i] = acc + comp
+            # left limits at the instants of t_left where a group of records starts: the
+            # record before the group (the item's first record for the first group)
+            for r in range(lo, hi):
+                ta = rtime[r]
+                if r > lo and ta == rtime[r - 1]:
+                    continue
+                j = np.searchsorted(t_left, ta)
+                if j < t_left.size and t_left[j] == ta:
+                    prev = r - 1 if r > lo else lo
+                    pa = _peak(pa, _value(rows, prev, col0, rates, hcol, ta - rtime[prev]))
+        sq[i] = acc + comp if math.isfinite(acc) else acc
         peak[i] = pk
         peak_all[i] = pa
