@@ -215,7 +215,7 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096, closed_forms: 
                        "and the event counts are defined")  # fmt: skip
     tk, times, on_grid, at_jump = metric_times(T, Ts, arc.jump_times)
     evaluator = arc.trajectory.evaluator()
-    stats = evaluator.control_stats(times, on_grid, times[at_jump]) if closed_forms else None
+    stats = evaluator.control_stats(tk, times[~on_grid], times[at_jump]) if closed_forms else None
     if stats is not None:  # the trajectory's closed forms of u, reduced without storing them
         sq_u, peak_u, peak_all = stats
         effort, peak, peak_dense = float(np.sum(sq_u)), _max(peak_u), _max(peak_all)

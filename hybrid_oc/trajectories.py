@@ -75,11 +75,12 @@ class _Stateless:
         return self
 
     def control_stats(
-        self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
+        self, tg: np.ndarray, tf: np.ndarray, t_left: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Per node, from the trajectory's closed forms of ``u`` (None when it has none):
-        the sum of ``u_i^2`` and ``max |u_i|`` over the sorted times ``t[on_grid]``, and
-        ``max |u_i|`` over all of ``t`` and the left limits at the sorted ``t_left``."""
+        the sum of ``u_i^2`` and ``max |u_i|`` over the sorted times ``tg``, and ``max
+        |u_i|`` over ``tg``, the sorted times ``tf`` and the left limits at the sorted
+        ``t_left``."""
         return None
 
 
@@ -427,25 +428,23 @@ class _LogEvaluator(_Stateless):
         return y[:, idx]
 
     def control_stats(
-        self, t: np.ndarray, on_grid: np.ndarray, t_left: np.ndarray
+        self, tg: np.ndarray, tf: np.ndarray, t_left: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_Stateless.control_stats` from the node records: each holds the engine's
         own closed form of ``u_i`` until the node's next record, reduced per node in one
         compiled pass (:func:`hybrid_oc.closedform.log_kernels.log_square_peak`)."""
         from hybrid_oc.closedform.log_kernels import log_square_peak
 
-        t = np.ascontiguousarray(t, dtype=float)
-        t_left = np.ascontiguousarray(t_left, dtype=float)
-        on_grid = np.ascontiguousarray(on_grid, dtype=np.bool_)
-        if on_grid.shape != t.shape:
-            raise ConfigError(f"`on_grid` must have the shape of `t` {t.shape} (got {on_grid.shape}).")
-        for name, arr in (("t", t), ("t_left", t_left)):
+        arrs = []
+        for name, arr in (("tg", tg), ("tf", tf), ("t_left", t_left)):
+            arr = np.ascontiguousarray(arr, dtype=float)
             if arr.ndim != 1 or np.any(np.diff(arr) < 0):
                 raise ConfigError(f"`{name}` must be a sorted 1-D array of times.")
             _check_span(arr, 0.0, self.traj.horizon, slack=1e-9, name=name)
+            arrs.append(arr)
         n = self.traj.aut.n
         sq, peak, peak_all = np.empty(n), np.empty(n), np.empty(n)
-        log_square_peak(t, on_grid, t_left, *self._u_tables(), sq, peak, peak_all)
+        log_square_peak(*arrs, *self._u_tables(), sq, peak, peak_all)
         return sq, peak, peak_all
 
     def _u_tables(self) -> tuple:

@@ -32,12 +32,12 @@ ARCS = dict(_arcs())
 
 def _abs_u(ev, t):
     """``|u_i(t_k)|`` per time from ``control_stats`` (one time per call), shape (K, n)."""
-    return np.array([ev.control_stats(np.array([tk]), np.array([True]), np.zeros(0))[1] for tk in t])
+    return np.array([ev.control_stats(np.array([tk]), np.zeros(0), np.zeros(0))[1] for tk in t])
 
 
 def _abs_u_both_sides(ev, t):
     """``max(|u_i(t_k)|, |u_i(t_k^-)|)`` per time from ``control_stats``, shape (K, n)."""
-    return np.array([ev.control_stats(np.array([tk]), np.array([False]), np.array([tk]))[2] for tk in t])
+    return np.array([ev.control_stats(np.array([tk]), np.zeros(0), np.array([tk]))[2] for tk in t])
 
 
 @pytest.mark.parametrize("name", sorted(ARCS))
@@ -104,14 +104,63 @@ def test_same_instant_records():
 def test_control_stats_refuses_bad_times():
     ev = ARCS["ex1-setc-a1"].trajectory.evaluator()
     t = np.array([0.0, 2.0, 1.0])
-    with pytest.raises(ConfigError, match="`t` must be a sorted"):
-        ev.control_stats(t, np.ones(3, bool), np.zeros(0))
+    ok = np.sort(t)
+    with pytest.raises(ConfigError, match="`tg` must be a sorted"):
+        ev.control_stats(t, ok, ok)
+    with pytest.raises(ConfigError, match="`tf` must be a sorted"):
+        ev.control_stats(ok, t, ok)
     with pytest.raises(ConfigError, match="`t_left` must be a sorted"):
-        ev.control_stats(np.sort(t), np.ones(3, bool), t)
-    with pytest.raises(ConfigError, match="`on_grid` must have the shape"):
-        ev.control_stats(np.sort(t), np.ones(2, bool), np.zeros(0))
+        ev.control_stats(ok, ok, t)
     with pytest.raises(ConfigError, match="`t_left` must lie in the arc's time span"):
-        ev.control_stats(np.sort(t), np.ones(3, bool), np.array([1e6]))
+        ev.control_stats(ok, ok, np.array([1e6]))
+
+
+def _brute(tg, tf, t_left, offsets, rtime, rows, basis):
+    """Every value evaluated (``Basis.values``), for the kernel's sums and peaks."""
+    n = offsets.size - 1
+    sq, pk, pa = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        lo, hi = offsets[i], offsets[i + 1]
+        t_i, r_i = rtime[lo:hi], rows[lo:hi, 1:]
+
+        def val(t, left=False, t_i=t_i, r_i=r_i):
+            k = np.maximum(np.searchsorted(t_i, t, side="left" if left else "right") - 1, 0)
+            return np.einsum("kb,kb->k", r_i[k], basis.values(t - t_i[k]))
+
+        g = val(tg)
+        sq[i], pk[i] = np.sum(g**2), np.max(np.abs(g))
+        own = t_left[np.isin(t_left, t_i)]
+        pa[i] = max(pk[i], np.max(np.abs(val(tf)), initial=0.0), np.max(np.abs(val(own, True)), initial=0.0))
+    return sq, pk, pa
+
+
+def test_kernel_against_every_value_evaluated():
+    """Random records (several at one instant too): the bounds skip intervals without
+    changing the peaks."""
+    from hybrid_oc.closedform.log_kernels import log_square_peak, rate_groups
+
+    rng = np.random.default_rng(5)
+    b = Basis([(0.0, 0), (4.0, 0), (4.0, 1), (4.0, 2), (500.0, 0), (500.0, 1), (504.0, 0)])
+    rates, hcol = rate_groups(b)
+    n, T = 7, 3.0
+    times, rows, offsets = [], [], [0]
+    for _ in range(n):
+        k = rng.integers(1, 40)
+        tt = np.concatenate([[0.0], np.sort(rng.uniform(0, T, k))])
+        tt[5:7] = tt[5] if tt.size > 7 else tt[5:7]  # two records at one instant
+        times.append(tt)
+        rows.append(np.column_stack([np.zeros(tt.size), rng.normal(0, 1, (tt.size, b.nb)) * 10.0 ** rng.integers(-3, 2, (tt.size, b.nb))]))
+        offsets.append(offsets[-1] + tt.size)
+    rtime, rows, offsets = np.concatenate(times), np.concatenate(rows), np.array(offsets)
+    tg = np.linspace(0, T, 301)
+    tf = np.sort(np.setdiff1d(np.linspace(0, T, 1201), tg))
+    t_left = np.unique(np.concatenate([rng.choice(rtime, 30), rng.uniform(0, T, 10)]))
+    tf = np.union1d(tf, t_left)
+    out = np.empty(n), np.empty(n), np.empty(n)
+    log_square_peak(tg, tf, t_left, offsets, rtime, rows, 1, rates, hcol, *out)
+    ref = _brute(tg, tf, t_left, offsets, rtime, rows, b)
+    for got, want in zip(out, ref, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
 
 
 def test_blown_up_records_give_a_note_not_a_number():
@@ -124,7 +173,7 @@ def test_blown_up_records_give_a_note_not_a_number():
     rows = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, np.nan, 0.0, 0.0], [0.0, 1e200, 0.0, 0.0]])
     t = np.linspace(0.0, 1.0, 11)
     sq, peak, peak_all = np.empty(4), np.empty(4), np.empty(4)
-    log_square_peak(t, np.ones(t.size, bool), np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, peak, peak_all)
+    log_square_peak(t, t + 0.05, np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, peak, peak_all)
     assert np.isfinite(sq[0]) and np.isfinite(peak[0])
     assert np.isnan(sq[1]) and np.isnan(peak[1]) and np.isnan(peak_all[1])
     assert sq[2] == np.inf and peak[2] == 1e200  # an overflowing square is inf, not NaN
@@ -154,7 +203,7 @@ def test_replayed_arc_takes_the_generic_pass():
     x0 = np.random.default_rng(3).uniform(-1, 1, net.n)
     logs = simulate_exact(aut, x0, 2.0)
     replay = simulate_exact(aut, x0, 2.0, options=ExactOptions(history=False))
-    assert replay.trajectory.evaluator().control_stats(np.zeros(1), np.ones(1, bool), np.zeros(0)) is None
+    assert replay.trajectory.evaluator().control_stats(np.zeros(1), np.zeros(0), np.zeros(0)) is None
     a, b = logs.metrics(), replay.metrics()
     assert a.events == b.events
     assert a.rmse == pytest.approx(b.rmse, rel=1e-14)

@@ -74,25 +74,78 @@ def _peak(peak, v):  # pragma: no cover - compiled
     return a if a > peak else peak
 
 
+@njit(cache=True, inline="always")
+def _bound(rows, r, col0, rates, hcol, L):  # pragma: no cover - compiled
+    """``sum_q |c_q| max_{0 <= s <= L} s^p_q e^{-lam_q s}`` of record ``r``: a bound of its
+    closed form on ``[t_a, t_a + L]`` (each term is unimodal, its peak at ``p / lam``)."""
+    G, P1 = hcol.shape
+    acc = 0.0
+    for g in range(G):
+        for p in range(P1):
+            q = hcol[g, p]
+            if q >= 0:
+                acc += abs(rows[r, col0 + q]) * _term_max(rates[g], p, 0.0, L)
+    return acc
+
+
+@njit(cache=True, inline="always")
+def _term_max(lam, p, a, b):  # pragma: no cover - compiled
+    """``max_{a <= s <= b} s^p e^{-lam s}`` for ``0 <= a <= b`` (unimodal: the peak at
+    ``p / lam``)."""
+    sp = b if lam == 0.0 else min(max(p / lam, a), b)
+    tm = 1.0
+    for _ in range(p):
+        tm *= sp
+    return tm * math.exp(-lam * sp) if lam != 0.0 else tm
+
+
+@njit(cache=True, inline="always")
+def _slope_bound(rows, r, col0, rates, hcol, a, b):  # pragma: no cover - compiled
+    """A bound of ``|f'|`` for ``s`` in ``[a, b]`` for record ``r``: ``(s^p e^{-lam s})' =
+    (p s^{p-1} - lam s^p) e^{-lam s}``, each part bounded by its unimodal maximum."""
+    G, P1 = hcol.shape
+    acc = 0.0
+    for g in range(G):
+        lam = rates[g]
+        for p in range(P1):
+            q = hcol[g, p]
+            if q < 0:
+                continue
+            d = lam * _term_max(lam, p, a, b) if lam != 0.0 else 0.0
+            if p > 0:
+                d += p * _term_max(lam, p - 1, a, b)
+            acc += abs(rows[r, col0 + q]) * d
+    return acc
+
+
+#: Times per block of the dense pass of :func:`log_square_peak` (one value and a slope
+#: bound decide whether the rest of a block can hold a new maximum).
+BLOCK = 16
+
+
 @njit(cache=True)
-def log_square_peak(t, on_grid, t_left, offsets, rtime, rows, col0, rates, hcol, sq, peak, peak_all):  # pragma: no cover
+def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq, peak, peak_all):  # pragma: no cover
     """Per item ``i``, without storing the values (memory ``O(items)``):
 
-    * ``sq[i]``: the sum of ``f_i(t_k)^2`` over the times with ``on_grid[k]``
-      (compensated; ``inf`` if a square overflows);
-    * ``peak[i]``: ``max |f_i(t_k)|`` over those times;
-    * ``peak_all[i]``: ``max |f_i|`` over all of ``t`` and the left limits at the times of
-      the sorted ``t_left`` where item ``i`` has a record (elsewhere ``f_i`` is continuous
-      and its left limit is its value, already among ``t`` when ``t_left`` is part of it).
+    * ``sq[i]``: the sum of ``f_i(t)^2`` over the sorted times ``tg`` (compensated;
+      ``inf`` if a square overflows);
+    * ``peak[i]``: ``max |f_i|`` over ``tg``;
+    * ``peak_all[i]``: ``max |f_i|`` over ``tg``, the sorted times ``tf`` and the left
+      limits at the times of the sorted ``t_left`` where item ``i`` has a record
+      (elsewhere ``f_i`` is continuous: its left limit is its value, which is among
+      ``tg`` and ``tf`` when ``t_left`` is).
 
-    ``t`` is sorted. The record in force at a time is the last one anchored at or before
-    it (right-continuous), for a left limit the last one anchored strictly before it;
-    before an item's first record, its first record. ``offsets`` (items + 1,) delimits
-    each item's records in ``rtime``/``rows`` (in time order); the coefficients are
+    The record in force at a time is the last one anchored at or before it
+    (right-continuous), for a left limit the last one anchored strictly before it. The
+    times ``tf`` of a record's interval are evaluated only when a bound of its closed form
+    there (:func:`_bound`, with a margin of 1e-9 for rounding) exceeds the peak found so
+    far: they cannot change the maximum otherwise, so the result is the same as evaluating
+    them all, at ``O(items * len(tg) + records)`` plus the intervals that can hold a new
+    maximum. ``offsets`` (items + 1,) delimits each item's records in ``rtime``/``rows``
+    (in time order, the first at or before ``tg[0]``); the coefficients are
     ``rows[r, col0 + q]``. A NaN value makes the peaks NaN; an item without records gets
     NaN.
     """
-    K = t.size
     for i in range(offsets.size - 1):
         lo, hi = offsets[i], offsets[i + 1]
         acc = 0.0
@@ -100,33 +153,66 @@ def log_square_peak(t, on_grid, t_left, offsets, rtime, rows, col0, rates, hcol,
         pk = 0.0
         pa = 0.0
         if lo == hi:
-            acc = pk = pa = np.nan
-        else:
-            if K:
-                r = _record_at(rtime, lo, hi, t[0], False)
-                for k in range(K):
-                    tk = t[k]
-                    while r + 1 < hi and rtime[r + 1] <= tk:
-                        r += 1
-                    v = _value(rows, r, col0, rates, hcol, tk - rtime[r])
-                    if on_grid[k]:  # Neumaier's compensated sum
-                        y = v * v
-                        tot = acc + y
-                        if math.isfinite(tot):
-                            comp += (acc - tot) + y if abs(acc) >= abs(y) else (y - tot) + acc
-                        acc = tot
-                        pk = _peak(pk, v)
-                    pa = _peak(pa, v)
-            # left limits at the instants of t_left where a group of records starts: the
-            # record before the group (the item's first record for the first group)
-            for r in range(lo, hi):
-                ta = rtime[r]
-                if r > lo and ta == rtime[r - 1]:
-                    continue
-                j = np.searchsorted(t_left, ta)
-                if j < t_left.size and t_left[j] == ta:
-                    prev = r - 1 if r > lo else lo
-                    pa = _peak(pa, _value(rows, prev, col0, rates, hcol, ta - rtime[prev]))
+            sq[i] = peak[i] = peak_all[i] = np.nan
+            continue
+        # the grid, record by record (the last of the records anchored at one instant is
+        # in force from it); left limits where a group of records starts
+        r = lo
+        while r < hi:
+            ta = rtime[r]
+            g0 = r
+            while r + 1 < hi and rtime[r + 1] == ta:
+                r += 1
+            t_end = rtime[r + 1] if r + 1 < hi else np.inf
+            k = np.searchsorted(tg, ta) if g0 > lo else 0
+            while k < tg.size and tg[k] < t_end:
+                v = _value(rows, r, col0, rates, hcol, tg[k] - ta)
+                y = v * v  # Neumaier's compensated sum
+                tot = acc + y
+                if math.isfinite(tot):
+                    comp += (acc - tot) + y if abs(acc) >= abs(y) else (y - tot) + acc
+                acc = tot
+                pk = _peak(pk, v)
+                k += 1
+            j = np.searchsorted(t_left, ta)
+            if j < t_left.size and t_left[j] == ta:
+                prev = g0 - 1 if g0 > lo else lo
+                pa = _peak(pa, _value(rows, prev, col0, rates, hcol, ta - rtime[prev]))
+            r += 1
+        pa = _peak(pa, pk)
+        # the other times, only in the intervals whose bound exceeds the peak so far
+        r = lo
+        while r < hi:
+            ta = rtime[r]
+            g0 = r
+            while r + 1 < hi and rtime[r + 1] == ta:
+                r += 1
+            t_end = rtime[r + 1] if r + 1 < hi else np.inf
+            k = np.searchsorted(tf, ta) if g0 > lo else 0
+            if k < tf.size and tf[k] < t_end:
+                before = tf[k] < ta  # times before the first record: no bound on s < 0
+                L = min(t_end, tf[tf.size - 1]) - ta
+                b = _bound(rows, r, col0, rates, hcol, L) if not before else np.inf
+                if not (b * (1.0 + 1e-9) <= pa):  # NaN bounds are evaluated
+                    # blocks [s_a, s_b]: |f| <= |f(s_a)| + D (s_b - s_a), D >= |f'| on [0, L]
+                    D = _slope_bound(rows, r, col0, rates, hcol, 0.0, L) if not before else np.inf
+                    while k < tf.size and tf[k] < t_end:
+                        sa = tf[k] - ta
+                        va = _value(rows, r, col0, rates, hcol, sa)
+                        pa = _peak(pa, va)
+                        k1 = k + 1
+                        kb = min(k + BLOCK, tf.size)
+                        while kb > k1 and tf[kb - 1] >= t_end:
+                            kb -= 1
+                        if kb <= k1:
+                            k = kb
+                            continue
+                        sb = tf[kb - 1] - ta
+                        if not ((abs(va) + D * (sb - sa)) * (1.0 + 1e-9) <= pa):
+                            for kk in range(k1, kb):
+                                pa = _peak(pa, _value(rows, r, col0, rates, hcol, tf[kk] - ta))
+                        k = kb
+            r += 1
         sq[i] = acc + comp if math.isfinite(acc) else acc
         peak[i] = pk
         peak_all[i] = pa
