@@ -126,15 +126,25 @@ def _max(v: np.ndarray) -> float:
 
 
 def _grid_errors(arc: Any, tk: np.ndarray) -> np.ndarray:
-    """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid, in blocks of at most
-    ``CHUNK_CELLS`` entries."""
-    sq = np.zeros(arc.network.n)
-    chunk = max(1, CHUNK_CELLS // arc.network.n)
-    with np.errstate(invalid="ignore", over="ignore"):
-        for lo in range(0, tk.size, chunk):
-            t = tk[lo : lo + chunk]
-            err = arc.xs(t) - np.asarray(arc.command.value(t), float)[:, None]
-            sq += np.sum(err**2, axis=0)
+    """``sum_k (xs_i(t_k) - c(t_k))^2`` per node over the grid: one compiled scan of each
+    node's events (:func:`hybrid_oc.metrics_kernels.grid_square_errors`), the command in
+    blocks of at most ``CHUNK_CELLS`` samples."""
+    from hybrid_oc.metrics_kernels import grid_square_errors
+
+    n = arc.network.n
+    order, bounds = arc._events_by_node()
+    ev = arc.events
+    ev_t = np.ascontiguousarray(ev.time, dtype=float)
+    ev_x = np.ascontiguousarray(ev.x, dtype=float)
+    order = np.ascontiguousarray(order, dtype=np.int64)
+    bounds = np.ascontiguousarray(bounds, dtype=np.int64)
+    pos = np.zeros(n, dtype=np.int64)
+    val = np.array(arc.x0, dtype=float)
+    sq = np.zeros(n)
+    for lo in range(0, tk.size, CHUNK_CELLS):
+        t = np.ascontiguousarray(tk[lo : lo + CHUNK_CELLS])
+        c = np.ascontiguousarray(arc.command.value(t), dtype=float)
+        grid_square_errors(t, c, order, bounds, ev_t, ev_x, pos, val, sq)
     return sq
 
 
