@@ -53,6 +53,28 @@ def measure(reps: int, cont_reps: int = 1, configs: list[str] | None = None) -> 
     return rows
 
 
+def measure_ws(n: int, horizon: float) -> dict:
+    """The exact engine on the Watts-Strogatz benchmark graph of ``benchmarks.run`` (k = 4,
+    p = 0.1, seed 0, PETC [0.3, 18], delta 0.05): simulation and metrics, CPU seconds."""
+    import networkx as nx
+
+    from hybrid_oc.automaton import HybridAutomaton
+    from hybrid_oc.command import FilteredSquareWave
+    from hybrid_oc.coupling import OrchestratedCoupling
+    from hybrid_oc.engines.exact import ExactOptions, simulate_exact
+    from hybrid_oc.network import Network
+
+    g = nx.connected_watts_strogatz_graph(n, 4, 0.1, seed=0)
+    aut = HybridAutomaton(Network(n, list(g.edges()), leaders=(0,)), FilteredSquareWave(),
+                          OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08), 0.05)  # fmt: skip
+    x0 = np.random.default_rng(0).uniform(-1.0, 1.0, n)
+    opts = ExactOptions(max_events=10**9)
+    sim, arc = _cpu(lambda: simulate_exact(aut, x0, horizon, options=opts), 1)
+    met, m = _cpu(arc.metrics, 1)
+    print(f"  WS n={n} T={horizon}: {m.events} events, simulate {sim:.2f} s, metrics {met:.2f} s", flush=True)
+    return {"n": n, "horizon": horizon, "events": m.events, "simulate": sim, "metrics": met}
+
+
 def main(argv: list[str] | None = None) -> None:
     from benchmarks.run import cpu_model
 
@@ -60,17 +82,20 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--cont-reps", type=int, default=1, help="repetitions of the continuous engine's runs")
     ap.add_argument("--configs", default="", help="comma-separated configurations (default: Tables 1-2)")
+    ap.add_argument("--ws-n", type=int, default=10000, help="a large network: Watts-Strogatz nodes (0: none)")
+    ap.add_argument("--ws-T", type=float, default=2.0, help="its horizon (s)")
     ap.add_argument("--out", type=Path, default=HERE / "results_metrics.md")
     args = ap.parse_args(argv)
     started = datetime.now(UTC)
     load0 = os.getloadavg()[0]
     rows = measure(args.reps, args.cont_reps, [c for c in args.configs.split(",") if c] or None)
+    ws = measure_ws(args.ws_n, args.ws_T) if args.ws_n > 0 else None
     lines = [
         "# hybrid-oc benchmarks: metrics of an exact arc vs its simulation",
         "",
         f"started {started:%Y-%m-%d %H:%M} UTC, load average {load0:.2f} at start / {os.getloadavg()[0]:.2f} at end; "
         f"{cpu_model()}; command `python -m benchmarks.metrics_vs_simulation --reps {args.reps} "
-        f"--cont-reps {args.cont_reps}`",
+        f"--cont-reps {args.cont_reps} --ws-n {args.ws_n} --ws-T {args.ws_T:g}`",
         "",
         "CPU seconds in one process, median of the repetitions, kernels loaded. `metrics`: `arc.metrics()` "
         "(RMSE, E, peak |u| on the 1 ms grid, peak |u| on the 4x finer grid and at both sides of every jump), "
@@ -99,6 +124,13 @@ def main(argv: list[str] | None = None) -> None:
         ],
         "",
     ]
+    if ws is not None:
+        lines += [
+            f"A large network, the exact engine on the Watts-Strogatz graph of `benchmarks.run` (n = {ws['n']}, "
+            f"k = 4, p = 0.1, PETC [0.3, 18], T = {ws['horizon']:g} s, {ws['events']} events, one run): simulation "
+            f"{ws['simulate']:.2f} s, metrics {ws['metrics']:.2f} s ({ws['metrics'] / ws['simulate']:.2f}x).",
+            "",
+        ]
     args.out.write_text("\n".join(lines))
     print(f"wrote {args.out}")
 

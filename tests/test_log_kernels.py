@@ -232,8 +232,11 @@ def test_metrics_benchmark_runs_and_both_passes_agree(tmp_path):
     from benchmarks import metrics_vs_simulation
 
     out = tmp_path / "m.md"
-    metrics_vs_simulation.main(["--reps", "1", "--configs", "ex1-setc-a1,ex2-petc-0.3-18", "--out", str(out)])
+    metrics_vs_simulation.main(
+        ["--reps", "1", "--configs", "ex1-setc-a1,ex2-petc-0.3-18", "--ws-n", "300", "--ws-T", "1", "--out", str(out)]
+    )
     first = out.read_text().split("The same configurations")[0]
     rows = [line for line in first.splitlines() if line.startswith("| ex")]
     assert len(rows) == 2
     assert all(line.rstrip().endswith("| True |") for line in rows), rows
+    assert "n = 300" in out.read_text()

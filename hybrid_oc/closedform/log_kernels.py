@@ -56,8 +56,11 @@ def _value(rows, r, col0, rates, hcol, s):  # pragma: no cover - compiled
     G, P1 = hcol.shape
     acc = 0.0
     for g in range(G):
+        top = P1 - 1
+        while top > 0 and hcol[g, top] < 0:  # the group's highest power
+            top -= 1
         poly = 0.0
-        for p in range(P1 - 1, -1, -1):
+        for p in range(top, -1, -1):
             q = hcol[g, p]
             poly = poly * s + (rows[r, col0 + q] if q >= 0 else 0.0)
         lam = rates[g]
