@@ -69,6 +69,19 @@ def _value(rows, r, col0, rates, hcol, s):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
+def _group(rtime, r, lo, hi, times):  # pragma: no cover - compiled
+    """The records anchored at ``rtime[r]``'s instant: ``(the last of them, the instant,
+    the next record's instant or inf, the first index of the sorted ``times`` it is in
+    force at)``; the last one is in force until the next instant (the item's first group
+    also before its instant)."""
+    ta = rtime[r]
+    first = r == lo
+    while r + 1 < hi and rtime[r + 1] == ta:
+        r += 1
+    return r, ta, (rtime[r + 1] if r + 1 < hi else np.inf), (0 if first else np.searchsorted(times, ta))
+
+
+@njit(cache=True, inline="always")
 def _peak(peak, v):  # pragma: no cover - compiled
     """``max(peak, |v|)``, NaN once any value is NaN."""
     a = abs(v)
@@ -162,12 +175,8 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
         # in force from it); left limits where a group of records starts
         r = lo
         while r < hi:
-            ta = rtime[r]
             g0 = r
-            while r + 1 < hi and rtime[r + 1] == ta:
-                r += 1
-            t_end = rtime[r + 1] if r + 1 < hi else np.inf
-            k = np.searchsorted(tg, ta) if g0 > lo else 0
+            r, ta, t_end, k = _group(rtime, r, lo, hi, tg)
             while k < tg.size and tg[k] < t_end:
                 v = _value(rows, r, col0, rates, hcol, tg[k] - ta)
                 y = v * v  # Neumaier's compensated sum
@@ -186,12 +195,7 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
         # the other times, only in the intervals whose bound exceeds the peak so far
         r = lo
         while r < hi:
-            ta = rtime[r]
-            g0 = r
-            while r + 1 < hi and rtime[r + 1] == ta:
-                r += 1
-            t_end = rtime[r + 1] if r + 1 < hi else np.inf
-            k = np.searchsorted(tf, ta) if g0 > lo else 0
+            r, ta, t_end, k = _group(rtime, r, lo, hi, tf)
             if k < tf.size and tf[k] < t_end:
                 before = tf[k] < ta  # times before the first record: no bound on s < 0
                 L = min(t_end, tf[tf.size - 1]) - ta
