@@ -240,3 +240,73 @@ def test_metrics_benchmark_runs_and_both_passes_agree(tmp_path):
     assert len(rows) == 2
     assert all(line.rstrip().endswith("| True |") for line in rows), rows
     assert "n = 300" in out.read_text()
+
+
+def _single_values(tg, offsets, rtime, rows, rates, hcol):
+    """|f| at each time alone (grid values are never skipped), per item: shape (K, items)."""
+    from hybrid_oc.closedform.log_kernels import log_square_peak
+
+    n = offsets.size - 1
+    out = []
+    for t in tg:
+        sq, pk, pa = np.empty(n), np.empty(n), np.empty(n)
+        log_square_peak(np.array([t]), np.zeros(0), np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, pk, pa)
+        out.append(pk)
+    return np.array(out)
+
+
+def test_the_block_skip_allows_for_rounding_under_cancellation():
+    """f = C (1 - e^{-1e-12 s}) with C = 1e12: the computed values step by an ulp of C
+    (1.2e-4) although f moves by 1e-7 over the block; a peak inside such a step must not
+    let the block be skipped."""
+    from hybrid_oc.closedform.log_kernels import log_square_peak, rate_groups
+
+    b = Basis([(0.0, 0), (1e-12, 0)])
+    rates, hcol = rate_groups(b)
+    rtime, offsets = np.array([0.0, 1.0]), np.array([0, 2])
+    rows = np.array([[0.0, 0.0, 0.0], [0.0, 1e12, -1e12]])
+
+    def f(t):
+        return _single_values([t], offsets, rtime, rows, rates, hcol)[0, 0]
+
+    lo, hi = 2.0, 2.001
+    v0 = f(lo)
+    while hi - lo > 1e-12:  # the instant where the computed value steps
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) == v0 else (lo, mid)
+    rows[0, 1] = 0.5 * (f(lo) + f(hi))  # the grid peak, inside the step
+    tf = np.linspace(lo - 5e-8, lo + 5e-8, 16)
+    tg = np.array([0.0, 0.5])
+    sq, pk, pa = np.empty(1), np.empty(1), np.empty(1)
+    log_square_peak(tg, tf, np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, pk, pa)
+    want = max(pk[0], float(np.max(_single_values(tf, offsets, rtime, rows, rates, hcol))))
+    assert pa[0] == want and want > pk[0]
+
+
+def test_nothing_is_skipped_once_the_peak_is_not_finite():
+    """An inf peak from the grid, then a NaN value (inf * 0) elsewhere: NaN comes out."""
+    from hybrid_oc.closedform.log_kernels import log_square_peak, rate_groups
+
+    b = Basis([(0.0, 0), (0.0, 1)])
+    rates, hcol = rate_groups(b)
+    rtime, offsets = np.array([0.0, 1.0]), np.array([0, 2])
+    rows = np.array([[0.0, 1e308, 1e308], [0.0, 0.0, np.inf]])
+    sq, pk, pa = np.empty(1), np.empty(1), np.empty(1)
+    log_square_peak(np.array([0.0, 0.9]), np.array([1.0, 1.5]), np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, pk, pa)
+    assert pk[0] == np.inf and np.isnan(pa[0])
+
+
+def test_times_before_the_first_instant_take_the_first_record():
+    """A first group of two records at 0.5: before it the first record (7), at it the last
+    (1), and its left limit the first (7), so the three agree."""
+    from hybrid_oc.closedform.log_kernels import log_square_peak, rate_groups
+
+    b = Basis([(0.0, 0)])
+    rates, hcol = rate_groups(b)
+    rtime, offsets = np.array([0.5, 0.5, 1.0]), np.array([0, 3])
+    rows = np.array([[0.0, 7.0], [0.0, 1.0], [0.0, 2.0]])
+    sq, pk, pa = np.empty(1), np.empty(1), np.empty(1)
+    log_square_peak(np.array([0.0, 0.6]), np.array([0.1]), np.zeros(0), offsets, rtime, rows, 1, rates, hcol, sq, pk, pa)
+    assert sq[0] == 49.0 + 1.0 and pk[0] == 7.0 and pa[0] == 7.0
+    log_square_peak(np.array([0.6]), np.zeros(0), np.array([0.5]), offsets, rtime, rows, 1, rates, hcol, sq, pk, pa)
+    assert pk[0] == 1.0 and pa[0] == 7.0

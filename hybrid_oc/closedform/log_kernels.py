@@ -40,17 +40,6 @@ def rate_groups(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, inline="always")
-def _record_at(rtime, lo, hi, tk, left):  # pragma: no cover - compiled
-    """The record in force at ``tk``: the last anchored at ``t_a <= tk`` (``t_a < tk`` if
-    ``left``), or the item's first record before it (binary search in ``[lo, hi)``)."""
-    if left:
-        r = lo + np.searchsorted(rtime[lo:hi], tk, side="left") - 1
-    else:
-        r = lo + np.searchsorted(rtime[lo:hi], tk, side="right") - 1
-    return max(lo, r)
-
-
-@njit(cache=True, inline="always")
 def _value(rows, r, col0, rates, hcol, s):  # pragma: no cover - compiled
     """``sum_g e^{-rate_g s} (Horner in s of rate g's coefficients)`` of record ``r``."""
     G, P1 = hcol.shape
@@ -71,9 +60,9 @@ def _value(rows, r, col0, rates, hcol, s):  # pragma: no cover - compiled
 @njit(cache=True, inline="always")
 def _group(rtime, r, lo, hi, times):  # pragma: no cover - compiled
     """The records anchored at ``rtime[r]``'s instant: ``(the last of them, the instant,
-    the next record's instant or inf, the first index of the sorted ``times`` it is in
-    force at)``; the last one is in force until the next instant (the item's first group
-    also before its instant)."""
+    the next record's instant or inf, the first index of the sorted ``times`` at or after
+    the instant)``, 0 for the item's first group: the times before it are the caller's
+    to give the first record). The last of the group is in force until the next instant."""
     ta = rtime[r]
     first = r == lo
     while r + 1 < hi and rtime[r + 1] == ta:
@@ -138,6 +127,11 @@ def _slope_bound(rows, r, col0, rates, hcol, a, b):  # pragma: no cover - compil
 #: bound decide whether the rest of a block can hold a new maximum).
 BLOCK = 16
 
+#: Relative margin of the skip tests of :func:`log_square_peak`: a computed value of a
+#: record's closed form is within a few ulp (times the number of terms) of the exact one,
+#: relative to ``sum_q |c_q s^p e^{-lam s}|``, which :func:`_bound` bounds.
+RTOL = 1e-9
+
 
 @njit(cache=True)
 def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq, peak, peak_all):  # pragma: no cover
@@ -152,15 +146,20 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
       ``tg`` and ``tf`` when ``t_left`` is).
 
     The record in force at a time is the last one anchored at or before it
-    (right-continuous), for a left limit the last one anchored strictly before it. The
-    times ``tf`` of a record's interval are evaluated only when a bound of its closed form
-    there (:func:`_bound`, with a margin of 1e-9 for rounding) exceeds the peak found so
-    far: they cannot change the maximum otherwise, so the result is the same as evaluating
-    them all, at ``O(items * len(tg) + records)`` plus the intervals that can hold a new
-    maximum. ``offsets`` (items + 1,) delimits each item's records in ``rtime``/``rows``
-    (in time order, the first at or before ``tg[0]``); the coefficients are
-    ``rows[r, col0 + q]``. A NaN value makes the peaks NaN; an item without records gets
-    NaN.
+    (right-continuous), for a left limit the last one anchored strictly before it; times
+    before an item's first instant take its first record (as its left limit there does).
+    ``offsets`` (items + 1,) delimits each item's records in ``rtime``/``rows`` (in time
+    order); the coefficients are ``rows[r, col0 + q]``.
+
+    The times ``tf`` are evaluated only where they can raise the peak found so far: not
+    at all in a record's interval when a bound ``b`` of its closed form there
+    (:func:`_bound`) does not exceed it, else in blocks of :data:`BLOCK` times, each skipped
+    after its first value ``f(s_a)`` when ``|f(s_a)| + D (s_b - s_a)`` (``D`` a bound of
+    ``|f'|``, :func:`_slope_bound`) plus the rounding allowance ``RTOL b`` does not exceed
+    it; nothing is skipped once the peak is not finite. A skipped value cannot change the
+    maximum, so the result is the one of evaluating them all, at ``O(items * len(tg) +
+    records)`` plus the blocks that can hold a new maximum. A NaN value makes the peaks
+    NaN; an item without records gets NaN.
     """
     for i in range(offsets.size - 1):
         lo, hi = offsets[i], offsets[i + 1]
@@ -178,7 +177,8 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
             g0 = r
             r, ta, t_end, k = _group(rtime, r, lo, hi, tg)
             while k < tg.size and tg[k] < t_end:
-                v = _value(rows, r, col0, rates, hcol, tg[k] - ta)
+                rk = r if tg[k] >= ta else lo  # before the item's first instant: its first record
+                v = _value(rows, rk, col0, rates, hcol, tg[k] - rtime[rk])
                 y = v * v  # Neumaier's compensated sum
                 tot = acc + y
                 if math.isfinite(tot):
@@ -196,13 +196,20 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
         r = lo
         while r < hi:
             r, ta, t_end, k = _group(rtime, r, lo, hi, tf)
+            while k < tf.size and tf[k] < ta:  # before the item's first instant: its first record
+                pa = _peak(pa, _value(rows, lo, col0, rates, hcol, tf[k] - rtime[lo]))
+                k += 1
             if k < tf.size and tf[k] < t_end:
-                before = tf[k] < ta  # times before the first record: no bound on s < 0
                 L = min(t_end, tf[tf.size - 1]) - ta
-                b = _bound(rows, r, col0, rates, hcol, L) if not before else np.inf
-                if not (b * (1.0 + 1e-9) <= pa):  # NaN bounds are evaluated
-                    # blocks [s_a, s_b]: |f| <= |f(s_a)| + D (s_b - s_a), D >= |f'| on [0, L]
-                    D = _slope_bound(rows, r, col0, rates, hcol, 0.0, L) if not before else np.inf
+                b = _bound(rows, r, col0, rates, hcol, L)
+                # a computed value exceeds its exact one by at most a few ulp of
+                # sum |c_q term_q| <= b: RTOL covers it; nothing is skipped once the
+                # peak is not finite (a NaN must still come out)
+                if not (b * (1.0 + RTOL) <= pa and math.isfinite(pa)):
+                    # blocks [s_a, s_b]: |f| <= |f(s_a)| + D (s_b - s_a), D >= |f'| on [0, L];
+                    # the rounding of the computed values: RTOL of b, not of |f(s_a)|
+                    D = _slope_bound(rows, r, col0, rates, hcol, 0.0, L)
+                    slack = RTOL * b
                     while k < tf.size and tf[k] < t_end:
                         sa = tf[k] - ta
                         va = _value(rows, r, col0, rates, hcol, sa)
@@ -215,7 +222,7 @@ def log_square_peak(tg, tf, t_left, offsets, rtime, rows, col0, rates, hcol, sq,
                             k = kb
                             continue
                         sb = tf[kb - 1] - ta
-                        if not ((abs(va) + D * (sb - sa)) * (1.0 + 1e-9) <= pa):
+                        if not ((abs(va) + D * (sb - sa)) * (1.0 + RTOL) + slack <= pa and math.isfinite(pa)):
                             for kk in range(k1, kb):
                                 pa = _peak(pa, _value(rows, r, col0, rates, hcol, tf[kk] - ta))
                         k = kb
