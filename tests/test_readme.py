@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -118,7 +119,15 @@ def test_bash_line_runs(line, code, tmp_path):
 @pytest.mark.parametrize(("line", "code"), _bash_lines(slow=True))
 def test_slow_bash_line_runs(line, code, tmp_path):
     _prepare(tmp_path)
-    r = _run(line, tmp_path)
+    # the report commands write the repository's reports/ (the README's main jobs): keep
+    # the checkout as it was, so that a test run leaves no tracked file modified
+    keep = tmp_path / "reports-before"
+    shutil.copytree(ROOT / "reports", keep)
+    try:
+        r = _run(line, tmp_path)
+    finally:
+        shutil.rmtree(ROOT / "reports")
+        shutil.copytree(keep, ROOT / "reports")
     assert r.returncode == code, f"{line}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
 
 
