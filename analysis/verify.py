@@ -389,9 +389,8 @@ def verify_arc(
     net = arc.network
     law = arc.law
     delta = float(arc.delta)
-    aut = getattr(arc, "automaton", None)
-    rule = getattr(aut, "trigger", None)
-    paper_rule = rule is None or bool(aut.constant_trigger)
+    rule = arc.automaton.trigger
+    paper_rule = arc.automaton.constant_trigger
     # |x_i - xs_i| stays below the rule's threshold: its largest value bounds the error term
     thr_sup = delta if paper_rule else _largest_threshold(rule)
     T = float(arc.t_final)
@@ -575,7 +574,7 @@ def verify_arc(
         "n": net.n,
         "m": net.m,
         "delta": delta,
-        "trigger": None if rule is None else rule.label(),
+        "trigger": rule.label(),
         "delta_effective": delta_eff,
         "engine": getattr(arc, "engine", None),
         "Ts": Ts or None,

@@ -51,7 +51,6 @@ def half_period_index(t: Any, half: Any) -> Any:
     return max(k, 0)
 
 
-
 _finite = real_number
 
 #: Largest accepted magnitude of a command level (``level``, ``amplitude``, ``offset``,

@@ -107,6 +107,7 @@ __all__ = [
     "separated_prefix",
 ]
 
+
 def separated_prefix(time: Any, node: Any, gap: float = 1e-9) -> int:
     """Number of leading events before the first one with an event of another node within
     ``gap`` seconds (a merged jump or a near tie); ``len(time)`` if there is none.
@@ -704,9 +705,8 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
             keep_b = db * sb_alt > SLOPE_RTOL * np.abs(db) * (np.abs(sb) + np.abs(w_ba * da))
             benign[sel] = keep_a & keep_b
     merged = jump[a] == jump[b]
-    aut = getattr(arc, "automaton", None)
     cascade = np.zeros(a.size, dtype=bool)
-    if aut is not None and not aut.constant_trigger:
+    if not arc.automaton.constant_trigger:
         cascade = (t[a] == t[b]) & ~merged
     benign &= ~cascade
     bad = ~benign & ~cascade
@@ -883,8 +883,9 @@ def _threshold_ties(arc, t, node, jump, xb, thresholds, rtol, dynamic, max_liste
 
     Returns ``(counts, listed, first)``: ``counts[name]`` is the number of
     (jump, undirected edge) cases with ``|xs_m - xs_j|`` tied to the threshold, a tie
-    being counted after every jump while it persists; ``counts["consequential_" + name]`` the number of (jump, node) flags that
-    the tie decides (dynamic law only). Cost ``O(events degree^2)``.
+    being counted after every jump while it persists; ``counts["consequential_" + name]``
+    the number of (jump, node) flags that the tie decides (dynamic law only). Cost
+    ``O(events degree^2)``.
     """
     net = arc.network
     n, src, dst, indptr = net.n, np.asarray(net.src), np.asarray(net.dst), np.asarray(net.indptr)
