@@ -43,7 +43,8 @@ def _run_both(aut, x0, horizon, **opts):
 
 
 def _assert_identical(compiled, python):
-    """Same event table bit for bit, same termination, same counters and integrals."""
+    """Same event table bit for bit, same termination, same counters, anchor logs and
+    integrals."""
     a, b = compiled.events, python.events
     assert len(a) == len(b)
     for field in ("time", "node", "jump", "slope", "x"):
@@ -51,6 +52,12 @@ def _assert_identical(compiled, python):
     assert compiled.termination == python.termination and compiled.message == python.message
     assert compiled.t_final == python.t_final
     np.testing.assert_array_equal(compiled.trajectory.ops, python.trajectory.ops)
+    for name in ("node_log", "edge_log"):  # the anchor logs, record for record
+        la, lb = getattr(compiled.trajectory, name), getattr(python.trajectory, name)
+        assert (la is None) == (lb is None), name
+        if la is not None:
+            for xa, xb in zip(la.arrays(), lb.arrays(), strict=True):
+                np.testing.assert_array_equal(xa, xb, err_msg=name)
     skip = {"compiled", "wall_time", "loop_cpu_s"}
     for key, value in python.stats.items():
         if key not in skip and isinstance(value, int):
@@ -197,7 +204,10 @@ def test_paper_configurations_identical():
 
 def test_history_and_replay_evaluate_identically():
     """An arc of the compiled engine evaluates the same from its anchor logs, by a
-    compiled replay and by a pure-Python replay."""
+    compiled replay and by a pure-Python replay: the two replays bit for bit, the logs
+    bit for bit in ``x`` and to rounding in the edge states (the edge log keeps a filter's
+    closed form from its last change; a replay re-anchors it at every jump nearby, as the
+    engine does)."""
     net, command, law = CASES["tree-petc-max"]()
     aut = HybridAutomaton(net, command, law, 0.05)
     x0 = np.random.default_rng(3).uniform(-1, 1, net.n)
@@ -206,8 +216,10 @@ def test_history_and_replay_evaluate_identically():
     python = simulate_exact(aut, x0, 3.0, options=ExactOptions(history=False, compiled=False))
     t = np.linspace(0.0, 3.0, 777)
     y_log = with_logs.trajectory.evaluate(t)
-    np.testing.assert_array_equal(replayed.trajectory.evaluate(t), y_log)
-    np.testing.assert_array_equal(python.trajectory.evaluate(t), y_log)
+    y_rep = replayed.trajectory.evaluate(t)
+    np.testing.assert_array_equal(python.trajectory.evaluate(t), y_rep)
+    np.testing.assert_array_equal(y_rep[:, : net.n], y_log[:, : net.n])
+    np.testing.assert_allclose(y_rep[:, net.n :], y_log[:, net.n :], rtol=1e-14, atol=1e-15)
 
 
 def test_budget_zeno_and_progress_as_python():

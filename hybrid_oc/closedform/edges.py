@@ -68,11 +68,19 @@ class EdgeFilterForms:
         and the law's targets."""
         if E.size == 0:
             return
-        inp = self.law.filter_inputs(self.anchor_state[E], self.disc.low[E])
-        coef = self.filter_form.coefficients(inp, self._edge_modes(E))  # (|E|, var, nb)
+        low = self.disc.low[E]
+        modes = self._edge_modes(E)
+        inp = self.law.filter_inputs(self.anchor_state[E], low)
+        coef = self.filter_form.coefficients(inp, modes)  # (|E|, var, nb)
         self.gamma_coef[E], self.theta_coef[E], self.weight_coef[E] = coef[:, 0], coef[:, 1], coef[:, 2]
         if self.edge_log is not None:
-            self.edge_log.record(E, self.edge_anchor[E], coef.reshape(E.size, -1))
+            # a record only where the filter changed (mode or target): a re-anchoring alone
+            # restates the same closed form at a later anchor
+            key = modes.astype(np.int64) * 2 + low
+            new = key != self.edge_log_key[E]
+            if new.any():
+                self.edge_log_key[E[new]] = key[new]
+                self.edge_log.record(E[new], self.edge_anchor[E[new]], coef[new].reshape(int(new.sum()), -1))
 
     def _edge_state(self, E: np.ndarray, t: float) -> None:
         """Move the anchors of edges ``E`` to ``t`` (state from the current closed forms)."""

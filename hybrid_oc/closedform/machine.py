@@ -125,6 +125,9 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         history = predict and opts.history
         self.node_log = AnchorLog(n, 1 + nb) if history else None
         self.edge_log = AnchorLog(m, 3 * self.weight_basis.nb) if history else None
+        # filter mode * 2 + low of each edge's last record in the edge log: a re-anchoring
+        # that keeps them restates the same closed form, and is not logged again
+        self.edge_log_key = np.full(m, np.iinfo(np.int64).min, dtype=np.int64)
         if not use_compiled:  # the compiled path computes them in the kernels (no BLAS threads)
             self._edge_coefs(np.arange(m))
         # dependents: nodes whose algebraic weight reads row j
@@ -628,6 +631,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "valid_until": self.valid_until, "version": self.version,
             "edge_anchor": self.edge_anchor, "anchor_state": self.anchor_state, "gamma_coef": self.gamma_coef,
             "theta_coef": self.theta_coef, "weight_coef": self.weight_coef, "maxpick": self.maxpick,
+            "el_key": self.edge_log_key,
             "h_f": heap_buf, "h_i": heap_buf.view(i64),
             "ev_t": np.zeros(ev_cap), "ev_i": np.zeros(ev_cap, i64), "ev_j": np.zeros(ev_cap, i64),
             "ev_s": np.zeros(ev_cap), "ev_x": np.zeros(ev_cap), "ops": np.zeros((65536 if predict else 1, 3)),
