@@ -64,16 +64,24 @@ class AnchorLog:
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(item, time, rows, offsets)`` sorted by item, then in record order."""
         if self._frozen is None:
-            if self._items:
-                item = np.concatenate(self._items)
-                time = np.concatenate(self._times)
-                rows = np.concatenate(self._rows)
-            else:
-                item = np.empty(0, np.int64)
-                time = np.empty(0)
-                rows = np.empty((0, self.width))
+            item = np.concatenate(self._items) if self._items else np.empty(0, np.int64)
             order = np.argsort(item, kind="stable")
-            item, time, rows = item[order], time[order], rows[order]
+            item = item[order]
+            # each chunk goes to its sorted places and is let go: at most the sorted log
+            # plus the chunks not yet moved are held (not three copies of the log)
+            pos = np.empty_like(order)
+            pos[order] = np.arange(order.size)
+            time = np.empty(order.size)
+            rows = np.empty((order.size, self.width))
+            lo = 0
+            self._items = []
+            while self._times:
+                tc, rc = self._times.pop(0), self._rows.pop(0)
+                at = pos[lo : lo + tc.size]
+                time[at] = tc
+                rows[at] = rc
+                lo += tc.size
+                del tc, rc
             offsets = np.searchsorted(item, np.arange(self.count + 1))
             self._items, self._times, self._rows = [item], [time], [rows]
             self._frozen = (item, time, rows, offsets)

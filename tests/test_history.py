@@ -1,0 +1,48 @@
+"""The anchor logs (hybrid_oc.closedform.history): records sorted by item, then in the
+order they were recorded, whatever the chunks they came in."""
+
+import numpy as np
+
+from hybrid_oc.closedform.history import AnchorLog
+
+
+def _reference(chunks, count):
+    item = np.concatenate([c[0] for c in chunks])
+    time = np.concatenate([c[1] for c in chunks])
+    rows = np.concatenate([c[2] for c in chunks])
+    order = np.argsort(item, kind="stable")
+    return item[order], time[order], rows[order], np.searchsorted(item[order], np.arange(count + 1))
+
+
+def test_arrays_sort_chunks_stably_and_keep_every_record():
+    rng = np.random.default_rng(7)
+    count, width = 13, 4
+    log, chunks, t0 = AnchorLog(count, width), [], 0.0
+    for q in range(40):
+        k = int(rng.integers(0, 30))
+        item = rng.integers(0, count, k).astype(np.int64)
+        time = t0 + np.sort(rng.uniform(0, 1, k))
+        t0 += 1.0
+        rows = rng.normal(size=(k, width))
+        chunks.append((item, time, rows))
+        if q % 2:
+            log.record(item, time, rows)
+        else:  # handed over: the log keeps these arrays
+            log.append_owned(item.copy(), time.copy(), rows.copy())
+    assert len(log) == sum(c[0].size for c in chunks)
+    got = log.arrays()
+    for a, b in zip(got, _reference(chunks, count), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # frozen: a second call gives the same arrays, and records added later are kept
+    assert all(x is y for x, y in zip(log.arrays(), got, strict=True))
+    extra = (np.array([3, 0], np.int64), np.array([t0, t0]), rng.normal(size=(2, width)))
+    log.record(*extra)
+    for a, b in zip(log.arrays(), _reference([*chunks, extra], count), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_empty_log():
+    log = AnchorLog(3, 2)
+    item, time, rows, offsets = log.arrays()
+    assert item.size == time.size == 0 and rows.shape == (0, 2)
+    np.testing.assert_array_equal(offsets, np.zeros(4, np.int64))
