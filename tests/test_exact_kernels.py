@@ -233,7 +233,7 @@ def test_budget_zeno_and_progress_as_python():
     assert compiled.termination.name == "ZENO_SUSPECTED"
     _assert_identical(compiled, python)
     # the projected budget (checked after every 256th jump by both loops)
-    compiled, python = _run_both(aut, x0, 400.0, max_events=20_000)
+    compiled, python = _run_both(aut, x0, 4000.0, max_events=20_000)
     assert compiled.termination.name == "EVENT_BUDGET_EXHAUSTED" and "project" in compiled.message
     _assert_identical(compiled, python)
     seen: list[tuple[float, int]] = []

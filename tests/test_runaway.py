@@ -41,3 +41,50 @@ def test_max_wall_stops_a_long_run(engine):
 def test_max_events_stops_with_its_cause():
     arc = hoc.simulate("ex1-petc-0.3-18", engine="continuous", max_events=50)
     assert arc.termination is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED and len(arc.events) >= 50
+
+
+def test_projection_stops_only_beyond_its_margin():
+    """A projection up to PROJECTION_MARGIN times the budget runs on (to the budget
+    itself), beyond it stops; it is trusted from 1000 events and 10 per node on."""
+    from hybrid_oc.engines._budget import PROJECTION_MARGIN, budget_exceeded, projected_events
+
+    kw = {"max_events": 10_000, "zeno_jumps": 200, "zeno_window": 1e-9, "horizon": 100.0}
+    # 2,000 events by t = 2 s project 100,000 by the horizon: 10 x the budget, not more
+    assert projected_events(2.0, 2000, 100.0) == PROJECTION_MARGIN * kw["max_events"]
+    assert budget_exceeded(2.0, 2000, [], **kw) is None
+    cause, message = budget_exceeded(1.9, 2000, [], **kw)
+    assert cause is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED and "project" in message
+    assert budget_exceeded(0.001, 999, [], **kw) is None  # too few events to project
+    assert budget_exceeded(0.001, 1999, [], nodes=200, **kw) is None  # under 10 per node
+    assert budget_exceeded(0.001, 2000, [], nodes=200, **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+    assert budget_exceeded(50.0, 10_000, [], **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+
+
+@pytest.mark.parametrize("compiled", [True, pytest.param(False, marks=pytest.mark.slow)])
+def test_large_network_transient_is_not_projected_to_a_stop(compiled):
+    """A Watts-Strogatz network of 2,000 nodes fires a wave of events in its first
+    milliseconds, 40-80 times the run's mean rate: projected from there, even with the
+    margin, a budget five times the run's count would stop it. It must run to the
+    horizon, on both loops (the projection waits for 10 events per node)."""
+    import networkx as nx
+    import numpy as np
+
+    from hybrid_oc.automaton import HybridAutomaton
+    from hybrid_oc.command import FilteredSquareWave
+    from hybrid_oc.coupling import OrchestratedCoupling
+    from hybrid_oc.engines.exact import ExactOptions, simulate_exact
+    from hybrid_oc.network import Network
+
+    n, T = 2000, 4.0
+    g = nx.connected_watts_strogatz_graph(n, 4, 0.1, seed=0)
+    law = OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08)
+    aut = HybridAutomaton(Network(n, list(g.edges()), leaders=(0,)), FilteredSquareWave(), law, 0.05)
+    x0 = np.random.default_rng(0).uniform(-1.0, 1.0, n)
+    opts = {"history": False, "compiled": compiled}
+    full = simulate_exact(aut, x0, T, options=ExactOptions(max_events=10**8, **opts))
+    budget = 5 * len(full.events)
+    t = full.events.time
+    assert 4096 * T / t[4095] > 10 * budget  # the wave: its mean rate projects 10 budgets
+    arc = simulate_exact(aut, x0, T, options=ExactOptions(max_events=budget, **opts))
+    assert arc.termination is hoc.TerminationCause.T_REACHED_END, arc.message
+    assert len(arc.events) == len(full.events)

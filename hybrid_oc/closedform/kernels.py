@@ -107,8 +107,9 @@ S_RECOMP, S_PRED, S_SAFE, S_ROOT, S_NEWTON, S_CFE, S_KSEARCH, S_KINKS, S_SWITCHE
     F_LEVEL,
     F_DTHR,
     F_ETHR,
-) = range(14)
-N_FPAR = 14
+    F_PROJ_LIMIT,
+) = range(15)
+N_FPAR = 15
 # integer parameters
 (
     I_BUDGET,
@@ -2019,7 +2020,7 @@ def run_events(state, max_jumps):  # pragma: no cover - compiled
             # the projected event budget (engines/_budget.py), the same expression
             ne = isc[N_EV_TOTAL]
             tt = fsc[X_T]
-            if ne >= ip[I_MIN_PROJ] and tt > 0 and ne * T / tt > ip[I_MAX_EVENTS]:
+            if ne >= ip[I_MIN_PROJ] and tt > 0 and ne * T / tt > fp[F_PROJ_LIMIT]:
                 status = RUN_PROJECTED
                 break
             if ip[I_PROGRESS] != 0:

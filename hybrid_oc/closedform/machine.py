@@ -732,12 +732,14 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         """Raise the error of the compiled loop's stalled crossing search."""
         self._check(1)
 
-    def configure_batches(self, progress: bool, min_events_for_projection: int) -> None:
+    def configure_batches(self, progress: bool, min_events_for_projection: int, projection_limit: float) -> None:
         """Whether the compiled loop returns after every batch of jumps (a progress
-        callback), and from how many events on it projects the event budget."""
+        callback), from how many events on it projects the event count by the horizon,
+        and the projected count that stops the run."""
         ip = self.karrays["ipar"]
         ip[self._k.I_PROGRESS] = int(progress)
         ip[self._k.I_MIN_PROJ] = int(min_events_for_projection)
+        self.karrays["fpar"][self._k.F_PROJ_LIMIT] = float(projection_limit)
 
     def run_events(self, max_jumps: int) -> int:
         """One call of the compiled event loop (:func:`~hybrid_oc.closedform.kernels.run_events`)."""

@@ -3,10 +3,16 @@
 Every engine stops a run that cannot finish in reasonable time with its own
 :class:`~hybrid_oc.result.TerminationCause` and a message that says what to do:
 
-* ``EVENT_BUDGET_EXHAUSTED``: ``max_events`` events were reached, or, once at least
-  ``min_events_for_projection`` events have happened, the event rate so far projects
-  more than ``max_events`` events by the horizon (a run at ``delta = 1e-9`` is stopped
-  after its first thousand events instead of running for hours);
+* ``EVENT_BUDGET_EXHAUSTED``: ``max_events`` events were reached, or the event rate so
+  far projects more than :data:`PROJECTION_MARGIN` times ``max_events`` events by the
+  horizon (a run at ``delta = 1e-9`` is stopped after its first thousand events instead
+  of running for hours). The projection is trusted from
+  :func:`projection_min_events` events on: 1000, and at least
+  :data:`PROJECTION_EVENTS_PER_NODE` per node. A network's start-up transient is a wave
+  of a few events per node, far faster than the run's mean rate: on a Watts-Strogatz
+  network of 5,000 nodes (the scaling benchmark's law, T = 4 s, 67,466 events in all)
+  the mean rate of the first 16,182 events projects 6.1e6 events, 90 times too many; at
+  9.4 events per node (47,214 events) it is 30-fold, which the margin covers;
 * ``ZENO_SUSPECTED``: the last ``zeno_jumps`` jumps fell within ``zeno_window`` seconds
   of simulated time (the events accumulate);
 * ``WALL_TIME_EXCEEDED``: more than ``max_wall`` seconds of wall time have passed.
@@ -19,10 +25,44 @@ from collections.abc import Sequence
 
 from hybrid_oc.result import TerminationCause
 
-__all__ = ["budget_exceeded", "wall_exceeded"]
+__all__ = [
+    "budget_exceeded",
+    "projected_events",
+    "projection_exceeds",
+    "projection_min_events",
+    "wall_exceeded",
+]
 
-#: Events before the projection of the event rate is trusted.
+#: Events before the projection of the event rate is trusted (and see
+#: :data:`PROJECTION_EVENTS_PER_NODE`).
 MIN_EVENTS_FOR_PROJECTION = 1000
+
+#: Mean events per node before the projection is trusted (a start-up wave is bounded per
+#: node; a runaway is not).
+PROJECTION_EVENTS_PER_NODE = 10
+
+#: An early stop needs the projected count above this many times ``max_events`` (a
+#: projection in between runs on, up to ``max_events`` itself).
+PROJECTION_MARGIN = 10.0
+
+
+def projection_min_events(nodes: int) -> int:
+    """Events before the projection is trusted in a network of ``nodes`` nodes."""
+    return max(MIN_EVENTS_FOR_PROJECTION, PROJECTION_EVENTS_PER_NODE * int(nodes))
+
+
+def projected_events(t: float, n_events: int, horizon: float | None, nodes: int = 0) -> float | None:
+    """The event count by ``horizon`` at the mean rate so far, ``n_events * horizon / t``
+    (``None`` before :func:`projection_min_events` events, or without a horizon)."""
+    if horizon is None or n_events < projection_min_events(nodes) or not t > 0:
+        return None
+    return n_events * horizon / t
+
+
+def projection_exceeds(t: float, n_events: int, horizon: float | None, max_events: int, nodes: int = 0) -> bool:
+    """Whether the projected count is above ``PROJECTION_MARGIN * max_events``."""
+    projected = projected_events(t, n_events, horizon, nodes)
+    return projected is not None and projected > PROJECTION_MARGIN * max_events
 
 
 def wall_exceeded(t: float, start_wall: float | None, max_wall: float | None) -> tuple[TerminationCause, str] | None:
@@ -49,27 +89,28 @@ def budget_exceeded(
     horizon: float | None = None,
     start_wall: float | None = None,
     max_wall: float | None = None,
+    nodes: int = 0,
 ) -> tuple[TerminationCause, str] | None:
     """``(cause, message)`` if the run must stop after the jump at ``t``, else ``None``.
 
     Stops when ``n_events >= max_events`` or the projected count by ``horizon`` exceeds
-    it (``EVENT_BUDGET_EXHAUSTED``), when the last ``zeno_jumps`` jumps all fall within
+    ``PROJECTION_MARGIN`` times it (``EVENT_BUDGET_EXHAUSTED``), when the last ``zeno_jumps`` jumps all fall within
     ``zeno_window`` seconds (``ZENO_SUSPECTED``), or past ``max_wall`` seconds of wall
-    time since ``start_wall`` (``WALL_TIME_EXCEEDED``).
+    time since ``start_wall`` (``WALL_TIME_EXCEEDED``). ``nodes``: the network's size
+    (:func:`projection_min_events`).
     """
     if n_events >= max_events:
         return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
             f"The event budget max_events={max_events} was used up at t = {t!r}. "
             "Increase `max_events` or shorten the horizon."
         )
-    if horizon is not None and n_events >= MIN_EVENTS_FOR_PROJECTION and t > 0:
-        projected = n_events * horizon / t
-        if projected > max_events:
-            return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
-                f"{n_events} events by t = {t:.6g} s project about {projected:.3g} events by the "
-                f"horizon {horizon:g} s, more than max_events={max_events}. Increase `delta` or "
-                "`max_events`, or shorten the horizon."
-            )
+    if projection_exceeds(t, n_events, horizon, max_events, nodes):
+        projected = projected_events(t, n_events, horizon, nodes)
+        return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
+            f"{n_events} events by t = {t:.6g} s project about {projected:.3g} events by the "
+            f"horizon {horizon:g} s, more than {PROJECTION_MARGIN:g} x max_events={max_events}. "
+            "Increase `delta` or `max_events`, or shorten the horizon."
+        )
     if len(jump_times) >= zeno_jumps and t - jump_times[-zeno_jumps] < zeno_window:
         return TerminationCause.ZENO_SUSPECTED, (
             f"{zeno_jumps} jumps within {zeno_window} s before t = {t!r}: "

@@ -433,6 +433,7 @@ def _cascade(aut, disc, closed, layout, anchor, rule, t, y, fired, opts, T, even
             zeno_jumps=opts.zeno_jumps,
             zeno_window=opts.zeno_window,
             horizon=T,
+            nodes=aut.n,
         )
         if stop is not None:
             return stop
@@ -624,6 +625,7 @@ def simulate_continuous(
                 horizon=T,
                 start_wall=start_wall,
                 max_wall=opts.max_wall,
+                nodes=aut.n,
             )
             if general and stop is None:
                 stop = _cascade(aut, disc, closed, layout, anchor, rule, t, y, nodes_arr, opts, T,

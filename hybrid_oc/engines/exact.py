@@ -69,7 +69,12 @@ from hybrid_oc.closedform.machine import ClosedFormMachine
 from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.closedform.queue import CHECK, CROSS, KINK
 from hybrid_oc.engines import ENGINE_TRIGGERS
-from hybrid_oc.engines._budget import MIN_EVENTS_FOR_PROJECTION, budget_exceeded
+from hybrid_oc.engines._budget import (
+    PROJECTION_MARGIN,
+    budget_exceeded,
+    projection_exceeds,
+    projection_min_events,
+)
 from hybrid_oc.errors import ConfigError, SimulationError
 from hybrid_oc.result import EventTable, HybridArc, TerminationCause
 from hybrid_oc.trajectories import ExactTrajectory
@@ -220,7 +225,7 @@ def simulate_exact(
                 zeno_window=opts.zeno_window,
             )
             if stop is None and len(jump_times) % _PROGRESS_BATCH == 0:
-                stop = _projected_stop(t, len(ev_t), T, opts)
+                stop = _projected_stop(t, len(ev_t), T, opts, aut.n)
             if stop is not None:
                 cause, message = stop
                 break
@@ -230,13 +235,15 @@ def simulate_exact(
     return _finish(mach, aut, x0, T, opts, start_wall, cause, message, t, events, np.asarray(ops, float).reshape(-1, 3))
 
 
-def _projected_stop(t: float, n_events: int, horizon: float, opts: ExactOptions) -> tuple[TerminationCause, str] | None:
+def _projected_stop(
+    t: float, n_events: int, horizon: float, opts: ExactOptions, nodes: int
+) -> tuple[TerminationCause, str] | None:
     """The projected event budget (engines/_budget.py), checked after every
     ``_PROGRESS_BATCH``-th jump by both loops."""
-    if n_events >= MIN_EVENTS_FOR_PROJECTION and t > 0 and n_events * horizon / t > opts.max_events:
+    if projection_exceeds(t, n_events, horizon, opts.max_events, nodes):
         return budget_exceeded(
             float(t), n_events, [], max_events=opts.max_events, zeno_jumps=opts.zeno_jumps,
-            zeno_window=opts.zeno_window, horizon=horizon,
+            zeno_window=opts.zeno_window, horizon=horizon, nodes=nodes,
         )  # fmt: skip
     return None
 
@@ -253,7 +260,7 @@ def _run_compiled(
     # lines, and the projection of the event count by the horizon, which stops runaway
     # runs early; the Python loop checks it after the same jumps).
     batch = _PROGRESS_BATCH
-    mach.configure_batches(progress is not None, MIN_EVENTS_FOR_PROJECTION)
+    mach.configure_batches(progress is not None, projection_min_events(mach.n), PROJECTION_MARGIN * opts.max_events)
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     loop_cpu = 0.0
     projected_stop = None
@@ -274,7 +281,7 @@ def _run_compiled(
         if status == RUN_PROJECTED:
             if progress is not None:
                 progress(t, n_events)
-            projected_stop = _projected_stop(t, n_events, mach.horizon, opts)
+            projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n)
             assert projected_stop is not None
             break
         if status == RUN_DRAIN:
