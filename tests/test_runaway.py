@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
 import pytest
 
 import hybrid_oc as hoc
@@ -45,7 +46,8 @@ def test_max_events_stops_with_its_cause():
 
 def test_projection_stops_only_beyond_its_margin():
     """A projection up to PROJECTION_MARGIN times the budget runs on (to the budget
-    itself), beyond it stops; it is trusted from 1000 events and 10 per node on."""
+    itself), beyond it stops, at the mean rate and at the rate of the second half of the
+    elapsed time; it is trusted from 1000 events and 10 per node on."""
     from hybrid_oc.engines._budget import PROJECTION_MARGIN, budget_exceeded, projected_events
 
     kw = {"max_events": 10_000, "zeno_jumps": 200, "zeno_window": 1e-9, "horizon": 100.0}
@@ -58,6 +60,12 @@ def test_projection_stops_only_beyond_its_margin():
     assert budget_exceeded(0.001, 1999, [], nodes=200, **kw) is None  # under 10 per node
     assert budget_exceeded(0.001, 2000, [], nodes=200, **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
     assert budget_exceeded(50.0, 10_000, [], **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+    # the same mean rate, but every jump in the first quarter: the recent rate is 0
+    early = [0.5 * k / 1999 for k in range(2000)]
+    assert budget_exceeded(1.0, 2000, early, **kw) is None
+    steady = [1.0 * k / 1999 for k in range(2000)]  # a steady rate: stopped
+    assert budget_exceeded(1.0, 2000, steady, **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+    assert budget_exceeded(1.0, 2000, np.array(steady), **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
 
 
 @pytest.mark.parametrize("compiled", [True, pytest.param(False, marks=pytest.mark.slow)])
@@ -67,7 +75,6 @@ def test_large_network_transient_is_not_projected_to_a_stop(compiled):
     margin, a budget five times the run's count would stop it. It must run to the
     horizon, on both loops (the projection waits for 10 events per node)."""
     import networkx as nx
-    import numpy as np
 
     from hybrid_oc.automaton import HybridAutomaton
     from hybrid_oc.command import FilteredSquareWave

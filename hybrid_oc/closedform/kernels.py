@@ -2017,7 +2017,8 @@ def run_events(state, max_jumps):  # pragma: no cover - compiled
             break
         if max_jumps > 0 and isc[N_JUMPS] % max_jumps == 0 and isc[N_JUMPS] != isc[LAST_BATCH]:
             isc[LAST_BATCH] = isc[N_JUMPS]  # after every max_jumps-th jump of the run
-            # the projected event budget (engines/_budget.py), the same expression
+            # the projected event budget (engines/_budget.py): its mean-rate condition, the
+            # same expression; Python checks the recent rate and resumes the loop or stops
             ne = isc[N_EV_TOTAL]
             tt = fsc[X_T]
             if ne >= ip[I_MIN_PROJ] and tt > 0 and ne * T / tt > fp[F_PROJ_LIMIT]:

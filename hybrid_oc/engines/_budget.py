@@ -3,16 +3,17 @@
 Every engine stops a run that cannot finish in reasonable time with its own
 :class:`~hybrid_oc.result.TerminationCause` and a message that says what to do:
 
-* ``EVENT_BUDGET_EXHAUSTED``: ``max_events`` events were reached, or the event rate so
-  far projects more than :data:`PROJECTION_MARGIN` times ``max_events`` events by the
-  horizon (a run at ``delta = 1e-9`` is stopped after its first thousand events instead
-  of running for hours). The projection is trusted from
+* ``EVENT_BUDGET_EXHAUSTED``: ``max_events`` events were reached, or the run is
+  projected to need more than :data:`PROJECTION_MARGIN` times ``max_events`` events by
+  the horizon (a run at ``delta = 1e-9`` is stopped after its first thousand events
+  instead of running for hours). Projected means both at the mean event rate so far and
+  at the rate of the second half of the elapsed time (:func:`projection_exceeds`), from
   :func:`projection_min_events` events on: 1000, and at least
-  :data:`PROJECTION_EVENTS_PER_NODE` per node. A network's start-up transient is a wave
-  of a few events per node, far faster than the run's mean rate: on a Watts-Strogatz
-  network of 5,000 nodes (the scaling benchmark's law, T = 4 s, 67,466 events in all)
-  the mean rate of the first 16,182 events projects 6.1e6 events, 90 times too many; at
-  9.4 events per node (47,214 events) it is 30-fold, which the margin covers;
+  :data:`PROJECTION_EVENTS_PER_NODE` per node. All of this is for start-up transients: a
+  network's first milliseconds are a wave of a few events per node, far faster than the
+  run's mean rate. On a Watts-Strogatz network of 10^5 nodes (the scaling benchmark,
+  1.9e6 events over 20 s) the mean rate of the first 10^6 events (t = 0.15 s) projects
+  1.3e8 events, 71 times too many; the rate of the second half, about 4e7;
 * ``ZENO_SUSPECTED``: the last ``zeno_jumps`` jumps fell within ``zeno_window`` seconds
   of simulated time (the events accumulate);
 * ``WALL_TIME_EXCEEDED``: more than ``max_wall`` seconds of wall time have passed.
@@ -20,8 +21,11 @@ Every engine stops a run that cannot finish in reasonable time with its own
 
 from __future__ import annotations
 
+import bisect
 import time
 from collections.abc import Sequence
+
+import numpy as np
 
 from hybrid_oc.result import TerminationCause
 
@@ -30,6 +34,7 @@ __all__ = [
     "projected_events",
     "projection_exceeds",
     "projection_min_events",
+    "recent_projection",
     "wall_exceeded",
 ]
 
@@ -59,10 +64,37 @@ def projected_events(t: float, n_events: int, horizon: float | None, nodes: int 
     return n_events * horizon / t
 
 
-def projection_exceeds(t: float, n_events: int, horizon: float | None, max_events: int, nodes: int = 0) -> bool:
-    """Whether the projected count is above ``PROJECTION_MARGIN * max_events``."""
+def recent_projection(t: float, n_events: int, horizon: float, jump_times: Sequence[float] | np.ndarray) -> float:
+    """The event count by ``horizon`` at the rate of the second half of the elapsed time,
+    ``(t / 2, t]``, estimated by the share of the jumps (``jump_times``, sorted, every
+    jump so far) that fell there."""
+    total = len(jump_times)
+    if total == 0:
+        return n_events * horizon / t
+    if isinstance(jump_times, np.ndarray):
+        first_half = int(np.searchsorted(jump_times, t / 2, side="right"))
+    else:
+        first_half = bisect.bisect_right(jump_times, t / 2)
+    rate = n_events * ((total - first_half) / total) / (t / 2)
+    return n_events + rate * (horizon - t)
+
+
+def projection_exceeds(
+    t: float,
+    n_events: int,
+    horizon: float | None,
+    max_events: int,
+    nodes: int = 0,
+    jump_times: Sequence[float] | np.ndarray = (),
+) -> bool:
+    """Whether the projected count is above ``PROJECTION_MARGIN * max_events`` both at
+    the mean rate (:func:`projected_events`) and at the recent one
+    (:func:`recent_projection`)."""
+    limit = PROJECTION_MARGIN * max_events
     projected = projected_events(t, n_events, horizon, nodes)
-    return projected is not None and projected > PROJECTION_MARGIN * max_events
+    if projected is None or not projected > limit:
+        return False
+    return recent_projection(t, n_events, horizon, jump_times) > limit
 
 
 def wall_exceeded(t: float, start_wall: float | None, max_wall: float | None) -> tuple[TerminationCause, str] | None:
@@ -104,10 +136,10 @@ def budget_exceeded(
             f"The event budget max_events={max_events} was used up at t = {t!r}. "
             "Increase `max_events` or shorten the horizon."
         )
-    if projection_exceeds(t, n_events, horizon, max_events, nodes):
-        projected = projected_events(t, n_events, horizon, nodes)
+    if projection_exceeds(t, n_events, horizon, max_events, nodes, jump_times):
+        projected = min(projected_events(t, n_events, horizon, nodes), recent_projection(t, n_events, horizon, jump_times))
         return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
-            f"{n_events} events by t = {t:.6g} s project about {projected:.3g} events by the "
+            f"{n_events} events by t = {t:.6g} s project at least {projected:.3g} events by the "
             f"horizon {horizon:g} s, more than {PROJECTION_MARGIN:g} x max_events={max_events}. "
             "Increase `delta` or `max_events`, or shorten the horizon."
         )

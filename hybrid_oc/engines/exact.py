@@ -225,7 +225,7 @@ def simulate_exact(
                 zeno_window=opts.zeno_window,
             )
             if stop is None and len(jump_times) % _PROGRESS_BATCH == 0:
-                stop = _projected_stop(t, len(ev_t), T, opts, aut.n)
+                stop = _projected_stop(t, len(ev_t), T, opts, aut.n, jump_times)
             if stop is not None:
                 cause, message = stop
                 break
@@ -236,16 +236,36 @@ def simulate_exact(
 
 
 def _projected_stop(
-    t: float, n_events: int, horizon: float, opts: ExactOptions, nodes: int
+    t: float, n_events: int, horizon: float, opts: ExactOptions, nodes: int, jump_times: Any
 ) -> tuple[TerminationCause, str] | None:
     """The projected event budget (engines/_budget.py), checked after every
-    ``_PROGRESS_BATCH``-th jump by both loops."""
-    if projection_exceeds(t, n_events, horizon, opts.max_events, nodes):
+    ``_PROGRESS_BATCH``-th jump by both loops (``jump_times``: every jump so far)."""
+    if projection_exceeds(t, n_events, horizon, opts.max_events, nodes, jump_times):
         return budget_exceeded(
-            float(t), n_events, [], max_events=opts.max_events, zeno_jumps=opts.zeno_jumps,
+            float(t), n_events, jump_times, max_events=opts.max_events, zeno_jumps=opts.zeno_jumps,
             zeno_window=opts.zeno_window, horizon=horizon, nodes=nodes,
         )  # fmt: skip
     return None
+
+
+class _Times:
+    """A growing array of floats (amortised doubling)."""
+
+    def __init__(self) -> None:
+        self._buf = np.empty(1024)
+        self._n = 0
+
+    def extend(self, values: np.ndarray) -> None:
+        k = self._n + values.size
+        if k > self._buf.size:
+            grown = np.empty(max(2 * self._buf.size, k))
+            grown[: self._n] = self._buf[: self._n]
+            self._buf = grown
+        self._buf[self._n : k] = values
+        self._n = k
+
+    def view(self) -> np.ndarray:
+        return self._buf[: self._n]
 
 
 def _run_compiled(
@@ -264,6 +284,7 @@ def _run_compiled(
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     loop_cpu = 0.0
     projected_stop = None
+    jt = _Times()  # every jump time so far (the recent rate of the projection)
     while True:
         c0 = _time.thread_time()
         status = mach.run_events(batch)
@@ -273,16 +294,19 @@ def _run_compiled(
         if ev[0].size:
             chunks.append(ev)
             n_events += ev[0].size
-        op_chunks.append(mach.take_ops())
+        ops = mach.take_ops()
+        op_chunks.append(ops)
+        jt.extend(ops[ops[:, 1] == 0, 0])
         t = mach.current_time
         if status == RUN_BATCH:
             progress(t, n_events)
             continue
-        if status == RUN_PROJECTED:
+        if status == RUN_PROJECTED:  # the mean rate projects too many: the recent rate too?
             if progress is not None:
                 progress(t, n_events)
-            projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n)
-            assert projected_stop is not None
+            projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n, jt.view())
+            if projected_stop is None:
+                continue
             break
         if status == RUN_DRAIN:
             continue
