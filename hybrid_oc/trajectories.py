@@ -463,7 +463,7 @@ class ExactTrajectory:
 
     Stores the automaton, ``x0``, the broadcast values per jump, the operation log
     (jumps, Remark 4 kinks, command switches) and, by default, the anchor logs of every
-    re-anchoring of a node's or an edge's closed form
+    re-anchoring of a node's closed form and every change of an edge's filter
     (:class:`~hybrid_oc.closedform.history.AnchorLog`). With the logs, evaluation is a
     lookup per node and edge and one vectorised closed-form evaluation,
     ``O(records + len(t) (n + m))``; without them (``ExactOptions(history=False)``, memory

@@ -1,9 +1,10 @@
-"""Checkpoints of the closed forms: every re-anchoring of a node or an edge, in order.
+"""Checkpoints of the closed forms, in order.
 
 The exact engine re-anchors a node's closed form (``x_i`` at the anchor and the
 coefficients of ``u_i``) or an edge's (the coefficients of ``gamma``, ``theta``, ``a``)
-whenever a jump, a kink or a command switch changes it. :class:`AnchorLog` keeps each of
-these records, so an exact arc is evaluated at any sorted times by looking up, per node
+whenever a jump, a kink or a command switch changes it. :class:`AnchorLog` keeps each
+node record, and an edge's record where its filter's mode or target changed (a
+re-anchoring that keeps them restates the same closed form at a later anchor), so an exact arc is evaluated at any sorted times by looking up, per node
 or edge, the record in force (``O(records + points)``, no replay of the jump map): the
 record anchored at ``t_a <= t`` that came last (right-continuous at jumps).
 """

@@ -28,16 +28,18 @@ class ExactOptions:
         Remark 4 ``max`` kinks are searched on ``[0, kink_window / lambda_min]`` after
         each re-anchoring (``lambda_min`` the slowest weight rate).
     max_events : int
-        Event budget; the run stops with ``EVENT_BUDGET_EXHAUSTED`` past it.
+        Event budget; the run stops with ``EVENT_BUDGET_EXHAUSTED`` past it, or earlier
+        when the event rate projects more than ten times it by the horizon
+        (``hybrid_oc/engines/_budget.py``, docs/numerics.md).
     zeno_jumps, zeno_window : int, float
         ``zeno_jumps`` consecutive jumps within ``zeno_window`` seconds stop the run with
         ``ZENO_SUSPECTED``.
     integrals : bool
         Compute the closed-form metric integrals.
     history : bool
-        Keep every re-anchoring of a node's or an edge's closed form (memory
-        ``O(re-anchorings x basis size)``), so that the arc evaluates without replaying
-        the run. Off: the arc replays the jump map on every evaluation (memory
+        Keep every re-anchoring of a node's closed form and every change of an edge's
+        filter (memory ``O(re-anchorings x basis size)``), so that the arc evaluates
+        without replaying the run. Off: the arc replays the jump map on every evaluation (memory
         ``O(events + n + m)``, time ``O(events)`` per evaluation).
     compiled : bool
         Run the event loop, the crossing search and the re-anchorings in the compiled
