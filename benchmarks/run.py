@@ -136,10 +136,6 @@ def table_section(horizon: float) -> list[dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- section 2
-#: The scaling runs measure the whole horizon: the projected event budget of the default
-#: options (engines/_budget.py: stop once the rate so far projects more than max_events by
-#: the horizon) would end the exact engine's n >= 1e4 runs during their initial burst.
-SCALING_MAX_EVENTS = 10**9
 
 
 def scaling_child(engine: str, n: int, horizon: float, opts: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -168,7 +164,7 @@ def scaling_child(engine: str, n: int, horizon: float, opts: dict[str, Any] | No
     opts = dict(opts or {})
     profile = bool(opts.pop("profile", False))
     if engine == "exact":
-        options = ExactOptions(max_events=SCALING_MAX_EVENTS, **opts)
+        options = ExactOptions(**opts)  # the default event budget: the runs must end at T
         c0, w0 = time.process_time(), time.perf_counter()
         simulate_exact(aut, x0, 1e-3, options=options)
         first_call = {"cpu": time.process_time() - c0, "wall": time.perf_counter() - w0}
@@ -189,7 +185,7 @@ def scaling_child(engine: str, n: int, horizon: float, opts: dict[str, Any] | No
     if profile and engine == "exact":
         # the per-phase split from a second, profiled run (the timed run is not profiled)
         del arc
-        prof = simulate_exact(aut, x0, horizon, options=ExactOptions(max_events=SCALING_MAX_EVENTS, profile=True, **opts))
+        prof = simulate_exact(aut, x0, horizon, options=ExactOptions(profile=True, **opts))
         stats.update({k: v for k, v in prof.stats.items() if k.startswith("phase_")})
         stats["profiled_run_cpu_s"] = prof.stats.get("loop_cpu_s", 0.0)
         arc = prof
@@ -390,8 +386,8 @@ def write_exact(rows: list[dict[str, Any]], out: Path, header: str) -> None:
     lines = [header, "", "## exact engine (section `exact`)", ""]
     lines += [
         "Watts-Strogatz n nodes (k = 4, p = 0.1, seed 0), leader 0, PETC [0.3, 18], delta 0.05, "
-        f"x0 ~ U[-1, 1] (seed 0); max_events = {SCALING_MAX_EVENTS:.0e} (the projected budget of the "
-        "defaults would stop n >= 1e4 in the initial burst). cpu_s: getrusage of the timed run "
+        "x0 ~ U[-1, 1] (seed 0); the default options otherwise (max_events = 1e7 and its projection: "
+        "each run must end T_REACHED_END). cpu_s: getrusage of the timed run "
         "(after a 1 ms warm-up run that loads the kernels: first_call_s); loop_us_per_event: this "
         "thread's CPU inside the compiled loop; *_us: per-phase split (ExactOptions(profile=True)), "
         "us per event; load: 1-min load average at the end of the run (2 cores, shared).",

@@ -12,8 +12,9 @@ Every engine stops a run that cannot finish in reasonable time with its own
   :data:`PROJECTION_EVENTS_PER_NODE` per node. All of this is for start-up transients: a
   network's first milliseconds are a wave of a few events per node, far faster than the
   run's mean rate. On a Watts-Strogatz network of 10^5 nodes (the scaling benchmark,
-  1.9e6 events over 20 s) the mean rate of the first 10^6 events (t = 0.15 s) projects
-  1.3e8 events, 71 times too many; the rate of the second half, about 4e7;
+  1.9e6 events over 20 s) the mean rate of the first 10^5 events (t = 5 ms) projects
+  3.9e8 events, 208 times too many; that of the first 10^6 (t = 0.15 s) 1.3e8, 71 times,
+  and the rate of their second half 2.8e7, 15 times;
 * ``ZENO_SUSPECTED``: the last ``zeno_jumps`` jumps fell within ``zeno_window`` seconds
   of simulated time (the events accumulate);
 * ``WALL_TIME_EXCEEDED``: more than ``max_wall`` seconds of wall time have passed.
