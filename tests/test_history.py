@@ -46,3 +46,34 @@ def test_empty_log():
     item, time, rows, offsets = log.arrays()
     assert item.size == time.size == 0 and rows.shape == (0, 2)
     np.testing.assert_array_equal(offsets, np.zeros(4, np.int64))
+
+
+def test_many_small_chunks_and_blocks():
+    """More records than one block of the sort, in chunks of one to three records."""
+    from hybrid_oc.closedform import history
+
+    rng = np.random.default_rng(3)
+    log, chunks = AnchorLog(50, 3), []
+    t0, total = 0.0, 0
+    while total < 2 * history._BLOCK_ROWS + 17:
+        k = int(rng.integers(1, 4))
+        c = (rng.integers(0, 50, k).astype(np.int64), np.full(k, t0), rng.normal(size=(k, 3)))
+        t0 += 1.0
+        total += k
+        chunks.append(c)
+        log.record(*c)
+    for a, b in zip(log.arrays(), _reference(chunks, 50), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_failed_sort_keeps_every_record():
+    log = AnchorLog(4, 2)
+    log.record(np.array([1, 0]), np.array([0.0, 0.0]), np.ones((2, 2)))
+    log.append_owned(np.array([2], np.int64), np.array([1.0]), np.ones((1, 3)))  # a bad width
+    try:
+        log.arrays()
+    except ValueError:
+        pass
+    else:  # pragma: no cover
+        raise AssertionError("a row of the wrong width was accepted")
+    assert len(log) == 3

@@ -20,6 +20,9 @@ __all__ = ["NODE_U", "NODE_X", "AnchorLog"]
 #: ``gamma``, ``theta``, ``a`` on the weight basis, in blocks of its length).
 NODE_X, NODE_U = 0, 1
 
+#: Records moved at a time when a log is sorted (:meth:`AnchorLog.arrays`).
+_BLOCK_ROWS = 1 << 16
+
 
 class AnchorLog:
     """Records ``(item, anchor time, row)`` appended in time order.
@@ -68,21 +71,20 @@ class AnchorLog:
             item = np.concatenate(self._items) if self._items else np.empty(0, np.int64)
             order = np.argsort(item, kind="stable")
             item = item[order]
-            # each chunk goes to its sorted places and is let go: at most the sorted log
-            # plus the chunks not yet moved are held (not three copies of the log)
+            time = (np.concatenate(self._times) if self._times else np.empty(0))[order]
+            # the rows go to their sorted places a block of chunks at a time: the chunks and
+            # the sorted log are held, not also a concatenation of all the rows (the chunks
+            # stay until the end: an error midway loses nothing)
             pos = np.empty_like(order)
             pos[order] = np.arange(order.size)
-            time = np.empty(order.size)
             rows = np.empty((order.size, self.width))
-            lo = 0
-            self._items = []
-            while self._times:
-                tc, rc = self._times.pop(0), self._rows.pop(0)
-                at = pos[lo : lo + tc.size]
-                time[at] = tc
-                rows[at] = rc
-                lo += tc.size
-                del tc, rc
+            lo, block, size = 0, [], 0
+            for k, rc in enumerate(self._rows):
+                block.append(rc)
+                size += rc.shape[0]
+                if size >= _BLOCK_ROWS or k == len(self._rows) - 1:
+                    rows[pos[lo : lo + size]] = np.concatenate(block) if len(block) > 1 else block[0]
+                    lo, block, size = lo + size, [], 0
             offsets = np.searchsorted(item, np.arange(self.count + 1))
             self._items, self._times, self._rows = [item], [time], [rows]
             self._frozen = (item, time, rows, offsets)
