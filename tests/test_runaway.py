@@ -60,12 +60,16 @@ def test_projection_stops_only_beyond_its_margin():
     assert budget_exceeded(0.001, 1999, [], nodes=200, **kw) is None  # under 10 per node
     assert budget_exceeded(0.001, 2000, [], nodes=200, **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
     assert budget_exceeded(50.0, 10_000, [], **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
-    # the same mean rate, but every jump in the first quarter: the recent rate is 0
+    # the same mean rate, but every event in the first half: the recent rate is 0
     early = [0.5 * k / 1999 for k in range(2000)]
-    assert budget_exceeded(1.0, 2000, early, **kw) is None
+    assert budget_exceeded(1.0, 2000, [], event_times=early, **kw) is None
     steady = [1.0 * k / 1999 for k in range(2000)]  # a steady rate: stopped
-    assert budget_exceeded(1.0, 2000, steady, **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
-    assert budget_exceeded(1.0, 2000, np.array(steady), **kw)[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+    for times in (steady, np.array(steady)):
+        stop = budget_exceeded(1.0, 2000, [], event_times=times, **kw)
+        assert stop[0] is hoc.TerminationCause.EVENT_BUDGET_EXHAUSTED
+    # events, not jumps: one jump of 1,900 events early, then 100 jumps of one event each
+    wave = [0.1] * 1900 + [0.5 + 0.005 * k for k in range(100)]
+    assert budget_exceeded(1.0, 2000, [], event_times=wave, **kw) is None
 
 
 @pytest.mark.parametrize("compiled", [True, pytest.param(False, marks=pytest.mark.slow)])
@@ -95,3 +99,27 @@ def test_large_network_transient_is_not_projected_to_a_stop(compiled):
     arc = simulate_exact(aut, x0, T, options=ExactOptions(max_events=budget, **opts))
     assert arc.termination is hoc.TerminationCause.T_REACHED_END, arc.message
     assert len(arc.events) == len(full.events)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_synchronous_wave_is_not_projected_to_a_stop(compiled):
+    """A start-up wave of a few large simultaneous jumps (a ring of 1,000 nodes with
+    alternating x0: the first jump has 999 nodes): the recent rate counts events, so a
+    budget above the run's 12,417 events lets it reach the horizon."""
+    import networkx as nx
+
+    from hybrid_oc.automaton import HybridAutomaton
+    from hybrid_oc.command import FilteredSquareWave
+    from hybrid_oc.coupling import OrchestratedCoupling
+    from hybrid_oc.engines.exact import ExactOptions, simulate_exact
+    from hybrid_oc.network import Network
+
+    n = 1000
+    g = nx.circulant_graph(n, [1, 2])
+    law = OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08)
+    aut = HybridAutomaton(Network(n, list(g.edges()), leaders=(0,)), FilteredSquareWave(), law, 0.05)
+    x0 = np.where(np.arange(n) % 2 == 0, 0.5, -0.5)
+    arc = simulate_exact(aut, x0, 20.0, options=ExactOptions(max_events=15_000, history=False, compiled=compiled))
+    assert arc.termination is hoc.TerminationCause.T_REACHED_END, arc.message
+    assert len(arc.events) == 12_417
+    assert np.sum(arc.events.jump == arc.events.jump[0]) > 900  # the first jump is the wave

@@ -7,7 +7,7 @@ Every engine stops a run that cannot finish in reasonable time with its own
   projected to need more than :data:`PROJECTION_MARGIN` times ``max_events`` events by
   the horizon (a run at ``delta = 1e-9`` is stopped after its first thousand events
   instead of running for hours). Projected means both at the mean event rate so far and
-  at the rate of the second half of the elapsed time (:func:`projection_exceeds`), from
+  at the event rate of the second half of the elapsed time (:func:`projection_exceeds`), from
   :func:`projection_min_events` events on: 1000, and at least
   :data:`PROJECTION_EVENTS_PER_NODE` per node. All of this is for start-up transients: a
   network's first milliseconds are a wave of a few events per node, far faster than the
@@ -65,18 +65,20 @@ def projected_events(t: float, n_events: int, horizon: float | None, nodes: int 
     return n_events * horizon / t
 
 
-def recent_projection(t: float, n_events: int, horizon: float, jump_times: Sequence[float] | np.ndarray) -> float:
-    """The event count by ``horizon`` at the rate of the second half of the elapsed time,
-    ``(t / 2, t]``, estimated by the share of the jumps (``jump_times``, sorted, every
-    jump so far) that fell there."""
-    total = len(jump_times)
-    if total == 0:
+def recent_projection(
+    t: float, n_events: int, horizon: float, event_times: Sequence[float] | np.ndarray | None
+) -> float:
+    """The event count by ``horizon`` at the event rate of the second half of the elapsed
+    time, ``(t / 2, t]`` (``event_times``: the sorted times of the ``n_events`` events so
+    far; ``None``: the mean rate). Events, not jumps: a start-up wave can be a few jumps
+    of many nodes each."""
+    if event_times is None or len(event_times) == 0:
         return n_events * horizon / t
-    if isinstance(jump_times, np.ndarray):
-        first_half = int(np.searchsorted(jump_times, t / 2, side="right"))
+    if isinstance(event_times, np.ndarray):
+        first_half = int(np.searchsorted(event_times, t / 2, side="right"))
     else:
-        first_half = bisect.bisect_right(jump_times, t / 2)
-    rate = n_events * ((total - first_half) / total) / (t / 2)
+        first_half = bisect.bisect_right(event_times, t / 2)
+    rate = (len(event_times) - first_half) / (t / 2)
     return n_events + rate * (horizon - t)
 
 
@@ -86,7 +88,7 @@ def projection_exceeds(
     horizon: float | None,
     max_events: int,
     nodes: int = 0,
-    jump_times: Sequence[float] | np.ndarray = (),
+    event_times: Sequence[float] | np.ndarray | None = None,
 ) -> bool:
     """Whether the projected count is above ``PROJECTION_MARGIN * max_events`` both at
     the mean rate (:func:`projected_events`) and at the recent one
@@ -95,7 +97,7 @@ def projection_exceeds(
     projected = projected_events(t, n_events, horizon, nodes)
     if projected is None or not projected > limit:
         return False
-    return recent_projection(t, n_events, horizon, jump_times) > limit
+    return recent_projection(t, n_events, horizon, event_times) > limit
 
 
 def wall_exceeded(t: float, start_wall: float | None, max_wall: float | None) -> tuple[TerminationCause, str] | None:
@@ -123,6 +125,7 @@ def budget_exceeded(
     start_wall: float | None = None,
     max_wall: float | None = None,
     nodes: int = 0,
+    event_times: Sequence[float] | np.ndarray | None = None,
 ) -> tuple[TerminationCause, str] | None:
     """``(cause, message)`` if the run must stop after the jump at ``t``, else ``None``.
 
@@ -130,15 +133,17 @@ def budget_exceeded(
     ``PROJECTION_MARGIN`` times it (``EVENT_BUDGET_EXHAUSTED``), when the last ``zeno_jumps`` jumps all fall within
     ``zeno_window`` seconds (``ZENO_SUSPECTED``), or past ``max_wall`` seconds of wall
     time since ``start_wall`` (``WALL_TIME_EXCEEDED``). ``nodes``: the network's size
-    (:func:`projection_min_events`).
+    (:func:`projection_min_events`); ``event_times``: every event's time so far, sorted
+    (:func:`recent_projection`).
     """
     if n_events >= max_events:
         return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
             f"The event budget max_events={max_events} was used up at t = {t!r}. "
             "Increase `max_events` or shorten the horizon."
         )
-    if projection_exceeds(t, n_events, horizon, max_events, nodes, jump_times):
-        projected = min(projected_events(t, n_events, horizon, nodes), recent_projection(t, n_events, horizon, jump_times))
+    if projection_exceeds(t, n_events, horizon, max_events, nodes, event_times):
+        mean = projected_events(t, n_events, horizon, nodes)
+        projected = min(mean, recent_projection(t, n_events, horizon, event_times))
         return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
             f"{n_events} events by t = {t:.6g} s project at least {projected:.3g} events by the "
             f"horizon {horizon:g} s, more than {PROJECTION_MARGIN:g} x max_events={max_events}. "

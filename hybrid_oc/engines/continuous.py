@@ -434,6 +434,7 @@ def _cascade(aut, disc, closed, layout, anchor, rule, t, y, fired, opts, T, even
             zeno_window=opts.zeno_window,
             horizon=T,
             nodes=aut.n,
+            event_times=events.time,
         )
         if stop is not None:
             return stop
@@ -626,6 +627,7 @@ def simulate_continuous(
                 start_wall=start_wall,
                 max_wall=opts.max_wall,
                 nodes=aut.n,
+                event_times=events.time,
             )
             if general and stop is None:
                 stop = _cascade(aut, disc, closed, layout, anchor, rule, t, y, nodes_arr, opts, T,

@@ -225,7 +225,7 @@ def simulate_exact(
                 zeno_window=opts.zeno_window,
             )
             if stop is None and len(jump_times) % _PROGRESS_BATCH == 0:
-                stop = _projected_stop(t, len(ev_t), T, opts, aut.n, jump_times)
+                stop = _projected_stop(t, len(ev_t), T, opts, aut.n, ev_t)
             if stop is not None:
                 cause, message = stop
                 break
@@ -236,14 +236,14 @@ def simulate_exact(
 
 
 def _projected_stop(
-    t: float, n_events: int, horizon: float, opts: ExactOptions, nodes: int, jump_times: Any
+    t: float, n_events: int, horizon: float, opts: ExactOptions, nodes: int, event_times: Any
 ) -> tuple[TerminationCause, str] | None:
     """The projected event budget (engines/_budget.py), checked after every
-    ``_PROGRESS_BATCH``-th jump by both loops (``jump_times``: every jump so far)."""
-    if projection_exceeds(t, n_events, horizon, opts.max_events, nodes, jump_times):
+    ``_PROGRESS_BATCH``-th jump by both loops (``event_times``: every event's time so far)."""
+    if projection_exceeds(t, n_events, horizon, opts.max_events, nodes, event_times):
         return budget_exceeded(
-            float(t), n_events, jump_times, max_events=opts.max_events, zeno_jumps=opts.zeno_jumps,
-            zeno_window=opts.zeno_window, horizon=horizon, nodes=nodes,
+            float(t), n_events, [], max_events=opts.max_events, zeno_jumps=opts.zeno_jumps,
+            zeno_window=opts.zeno_window, horizon=horizon, nodes=nodes, event_times=event_times,
         )  # fmt: skip
     return None
 
@@ -284,7 +284,7 @@ def _run_compiled(
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     loop_cpu = 0.0
     projected_stop = None
-    jt = _Times()  # every jump time so far (the recent rate of the projection)
+    et = _Times()  # every event's time so far (the recent rate of the projection)
     while True:
         c0 = _time.thread_time()
         status = mach.run_events(batch)
@@ -294,9 +294,8 @@ def _run_compiled(
         if ev[0].size:
             chunks.append(ev)
             n_events += ev[0].size
-        ops = mach.take_ops()
-        op_chunks.append(ops)
-        jt.extend(ops[ops[:, 1] == 0, 0])
+            et.extend(ev[0])
+        op_chunks.append(mach.take_ops())
         t = mach.current_time
         if status == RUN_BATCH:
             progress(t, n_events)
@@ -304,7 +303,7 @@ def _run_compiled(
         if status == RUN_PROJECTED:  # the mean rate projects too many: the recent rate too?
             if progress is not None:
                 progress(t, n_events)
-            projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n, jt.view())
+            projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n, et.view())
             if projected_stop is None:
                 continue
             break
