@@ -71,20 +71,24 @@ class AnchorLog:
             item = np.concatenate(self._items) if self._items else np.empty(0, np.int64)
             order = np.argsort(item, kind="stable")
             item = item[order]
-            time = (np.concatenate(self._times) if self._times else np.empty(0))[order]
-            # the rows go to their sorted places a block of chunks at a time: the chunks and
-            # the sorted log are held, not also a concatenation of all the rows (the chunks
-            # stay until the end: an error midway loses nothing)
             pos = np.empty_like(order)
             pos[order] = np.arange(order.size)
-            rows = np.empty((order.size, self.width))
-            lo, block, size = 0, [], 0
-            for k, rc in enumerate(self._rows):
-                block.append(rc)
-                size += rc.shape[0]
+            del order
+            # the records go to their sorted places a block of chunks at a time: the chunks
+            # and the sorted log are held, not also a concatenation of the whole log (the
+            # chunks stay until the end: an error midway loses nothing)
+            time = np.empty(item.size)
+            rows = np.empty((item.size, self.width))
+            lo, tb, rb, size = 0, [], [], 0
+            for k, (tc, rc) in enumerate(zip(self._times, self._rows, strict=True)):
+                tb.append(tc)
+                rb.append(rc)
+                size += tc.size
                 if size >= _BLOCK_ROWS or k == len(self._rows) - 1:
-                    rows[pos[lo : lo + size]] = np.concatenate(block) if len(block) > 1 else block[0]
-                    lo, block, size = lo + size, [], 0
+                    at = pos[lo : lo + size]
+                    time[at] = np.concatenate(tb) if len(tb) > 1 else tb[0]
+                    rows[at] = np.concatenate(rb) if len(rb) > 1 else rb[0]
+                    lo, tb, rb, size = lo + size, [], [], 0
             offsets = np.searchsorted(item, np.arange(self.count + 1))
             self._items, self._times, self._rows = [item], [time], [rows]
             self._frozen = (item, time, rows, offsets)
