@@ -34,6 +34,7 @@ __all__ = [
     "budget_exceeded",
     "projected_events",
     "projection_exceeds",
+    "projection_limit",
     "projection_min_events",
     "recent_projection",
     "wall_exceeded",
@@ -55,6 +56,11 @@ PROJECTION_MARGIN = 10.0
 def projection_min_events(nodes: int) -> int:
     """Events before the projection is trusted in a network of ``nodes`` nodes."""
     return max(MIN_EVENTS_FOR_PROJECTION, PROJECTION_EVENTS_PER_NODE * int(nodes))
+
+
+def projection_limit(max_events: int) -> float:
+    """The projected count above which a run stops early: ``PROJECTION_MARGIN * max_events``."""
+    return PROJECTION_MARGIN * max_events
 
 
 def projected_events(t: float, n_events: int, horizon: float | None, nodes: int = 0) -> float | None:
@@ -93,7 +99,7 @@ def projection_exceeds(
     """Whether the projected count is above ``PROJECTION_MARGIN * max_events`` both at
     the mean rate (:func:`projected_events`) and at the recent one
     (:func:`recent_projection`)."""
-    limit = PROJECTION_MARGIN * max_events
+    limit = projection_limit(max_events)
     projected = projected_events(t, n_events, horizon, nodes)
     if projected is None or not projected > limit:
         return False

@@ -70,9 +70,9 @@ from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.closedform.queue import CHECK, CROSS, KINK
 from hybrid_oc.engines import ENGINE_TRIGGERS
 from hybrid_oc.engines._budget import (
-    PROJECTION_MARGIN,
     budget_exceeded,
     projection_exceeds,
+    projection_limit,
     projection_min_events,
 )
 from hybrid_oc.errors import ConfigError, SimulationError
@@ -249,7 +249,9 @@ def _projected_stop(
 
 
 class _Times:
-    """A growing array of floats (amortised doubling)."""
+    """A growing array of floats (amortised doubling): the event times the projection
+    searches after every batch (the event chunks themselves would be searched chunk by
+    chunk, and a run can return after every 256th jump)."""
 
     def __init__(self) -> None:
         self._buf = np.empty(1024)
@@ -280,7 +282,7 @@ def _run_compiled(
     # lines, and the projection of the event count by the horizon, which stops runaway
     # runs early; the Python loop checks it after the same jumps).
     batch = _PROGRESS_BATCH
-    mach.configure_batches(progress is not None, projection_min_events(mach.n), PROJECTION_MARGIN * opts.max_events)
+    mach.configure_batches(progress is not None, projection_min_events(mach.n), projection_limit(opts.max_events))
     cause, message = TerminationCause.T_REACHED_END, "The horizon was reached."
     loop_cpu = 0.0
     projected_stop = None
