@@ -1197,7 +1197,9 @@ def edge_states(ks, edges, ne, t):  # pragma: no cover - compiled
     own argument only). ``pow(s, 0) = 1`` and ``exp(-0) = 1`` exactly (IEEE), so those
     lanes are skipped, as are ``pow(s, 1)`` where numpy gives ``s`` (checked) and repeated
     ``exp`` arguments of one edge (equal rates). ``w_qpow[q]``/``w_qexp[q]``: term ``q``'s
-    lane among an edge's pow/exp lanes (-1: none).
+    lane among an edge's pow/exp lanes (-1: none). A vector call computes 8 lanes; a
+    basis with more than 8 lanes per edge (close filter rates written confluently) takes
+    several calls per edge, over lane buffers padded to a multiple of 8.
     """
     nbw = ks.wlam.size
     npw = ks.ipar[I_NPOW]
@@ -1215,14 +1217,16 @@ def edge_states(ks, edges, ne, t):  # pragma: no cover - compiled
                         if j >= 0:
                             ks.w_la[kk * npw + j] = ks.w_sv[kk]
                             ks.w_lb[kk * npw + j] = ks.wpw[q]
-                vcall_lanes(ks.ipar[I_VPOW], ks.w_la, ks.w_lb, ks.w_lr)
+                for off in range(0, nk * npw, 8):  # 8 lanes per call
+                    vcall_lanes(ks.ipar[I_VPOW], ks.w_la[off:], ks.w_lb[off:], ks.w_lr[off:])
             if ng > 0:
                 for kk in range(nk):
                     for q in range(nbw):
                         j = ks.w_qexp[q]
                         if j >= 0:
                             ks.w_la[kk * ng + j] = -ks.wlam[q] * ks.w_sv[kk]
-                vcall_lanes(ks.ipar[I_VEXP], ks.w_la, None, ks.w_lr2)
+                for off in range(0, nk * ng, 8):
+                    vcall_lanes(ks.ipar[I_VEXP], ks.w_la[off:], None, ks.w_lr2[off:])
             for kk in range(nk):
                 e = edges[b0 + kk]
                 sk = ks.w_sv[kk]

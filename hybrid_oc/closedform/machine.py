@@ -596,6 +596,9 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         qexp[wlam > 0] = np.searchsorted(rates, wlam[wlam > 0])
         ipar[K.I_NPOW], ipar[K.I_NEXP] = int(need.sum()), rates.size
         ipar[K.I_LANES] = max(1, 8 // max(int(need.sum()), rates.size, 1))
+        # a block of I_LANES edges fills at most max(8, lanes per edge) lanes; the vector
+        # calls read and write 8 lanes at a time, so pad to a multiple of 8
+        lanes = -(-max(8, int(need.sum()), rates.size) // 8) * 8
         hcap = 6 * n + 8192 if predict else 1
         nl_cap = 2 * n + 65536 if history else 0
         el_cap = 2 * m + 65536 if history else 0
@@ -644,8 +647,8 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "buf_read": np.zeros(m, i64), "buf_def_t": np.zeros(n), "buf_def_k": np.zeros(n, i64),
             "buf_def_i": np.zeros(n, i64), "buf_def_v": np.zeros(n, i64), "f_xv": np.zeros(n), "f_sl": np.zeros(n),
             "f_xnew": np.zeros(n), "f_send": np.zeros(n), "f_kink": np.zeros(n), "act_old": np.zeros(n, bool),
-            "buf_es": np.zeros(m, i64), "w_la": np.zeros(8), "w_lb": np.zeros(8), "w_lr": np.zeros(8),
-            "w_lr2": np.zeros(8), "w_sv": np.zeros(8), "w_spow": np.zeros(int(ub.pw.max()) + 2),
+            "buf_es": np.zeros(m, i64), "w_la": np.zeros(lanes), "w_lb": np.zeros(lanes), "w_lr": np.zeros(lanes),
+            "w_lr2": np.zeros(lanes), "w_sv": np.zeros(lanes), "w_spow": np.zeros(int(ub.pw.max()) + 2),
             "w_spok": np.zeros(int(ub.pw.max()) + 2, i64), "w_nz": np.zeros(nb, i64),
             "w_gval": np.zeros(eb.nb), "w_gstamp": np.zeros(eb.nb, i64),
             "low_old": np.zeros(m, bool), "w_row": np.zeros(nbw), "w_v": np.zeros(max(nb, nbw)),
