@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, real_number
-from hybrid_oc.expoly import Basis, ep_lag, ep_scale
+from hybrid_oc.expoly import NEAR_RATE_GAP, TAYLOR_TOL, Basis, ep_lag, ep_scale
 from hybrid_oc.network import Network
 
 __all__ = [
@@ -125,6 +125,7 @@ def filter_closed_form_parts(
     a_max: Any,
     eye: Any = None,
     num: Callable[[Any], Any] = float,
+    tol: float = TAYLOR_TOL,
 ) -> dict[int, tuple[dict, dict, dict]]:
     """Per-mode closed form of the cascade ``gamma -> theta -> a`` as exponential polynomials.
 
@@ -143,7 +144,13 @@ def filter_closed_form_parts(
         An object array of ``mpmath`` numbers gives the closed form in that number type.
     num : callable, optional
         Converts ``rates``, ``a_max`` and the zero rate of the constant terms to the
-        number type (default ``float``, which leaves the float path bit for bit as it was).
+        number type (default ``float``).
+    tol : float, optional
+        Rates that are distinct but within :data:`hybrid_oc.expoly.NEAR_RATE_GAP` of each
+        other are written in one confluent basis by a Taylor polynomial whose truncation
+        error is below ``tol`` relative (:func:`hybrid_oc.expoly.ep_lag`): the float
+        default ``1e-17`` is below rounding; an exact number type passes a ``tol`` below
+        its own precision.
 
     Returns
     -------
@@ -159,8 +166,8 @@ def filter_closed_form_parts(
         gam = ep_lag(psi, g0, {(zero, 0): psi * gt})
         for mode in (0, 1):
             rho = ep_scale(gam, amax) if mode else {(zero, 0): amin}
-            th = ep_lag(z2, th0, ep_scale(rho, z2))
-            a = ep_lag(z1, a0, ep_scale(th, z1))
+            th = ep_lag(z2, th0, ep_scale(rho, z2), near=NEAR_RATE_GAP, tol=tol)
+            a = ep_lag(z1, a0, ep_scale(th, z1), near=NEAR_RATE_GAP, tol=tol)
             parts[mode] = (gam, th, a)
     parts[HELD] = ({(zero, 0): g0}, {(zero, 0): th0}, {(zero, 0): a0})
     return parts
@@ -260,14 +267,16 @@ class CouplingLaw(abc.ABC):
         """Per-edge filter mode (index into :attr:`FilterClosedForm.forms`)."""
         return np.full(own.shape, HELD, dtype=np.int64)
 
-    def filter_closed_form_parts(self, eye: Any = None, num: Callable[[Any], Any] = float) -> dict:
+    def filter_closed_form_parts(
+        self, eye: Any = None, num: Callable[[Any], Any] = float, tol: float = TAYLOR_TOL
+    ) -> dict:
         """Per-mode EP dicts of the filters' closed form in a chosen number type.
 
         See :func:`filter_closed_form_parts`; :meth:`filter_closed_form` is the float
         version of the same construction. A law without moving filters has only
         :data:`HELD`.
         """
-        return filter_closed_form_parts(None, 0.0, eye, num)
+        return filter_closed_form_parts(None, 0.0, eye, num, tol)
 
     def filter_inputs(self, anchor: np.ndarray, low: np.ndarray, *, num: Callable[[Any], Any] | None = None) -> np.ndarray:
         """Per-edge inputs ``(gamma0, theta0, a0, gamma_target, a_min)`` of the closed form.
@@ -484,8 +493,10 @@ class OrchestratedCoupling(CouplingLaw):
     def filter_modes(self, own: np.ndarray, active_src: np.ndarray) -> np.ndarray:
         return np.where(own, active_src.astype(np.int64), HELD)
 
-    def filter_closed_form_parts(self, eye: Any = None, num: Callable[[Any], Any] = float) -> dict:
-        return filter_closed_form_parts((self.zeta1, self.zeta2, self.psi), self.a_max, eye, num)
+    def filter_closed_form_parts(
+        self, eye: Any = None, num: Callable[[Any], Any] = float, tol: float = TAYLOR_TOL
+    ) -> dict:
+        return filter_closed_form_parts((self.zeta1, self.zeta2, self.psi), self.a_max, eye, num, tol)
 
     def filter_inputs(self, anchor: np.ndarray, low: np.ndarray, *, num: Callable[[Any], Any] | None = None) -> np.ndarray:
         if num is not None:

@@ -25,7 +25,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Basis", "ep_add", "ep_eval_groups", "ep_lag", "ep_roots", "ep_scale", "product_keys", "reg_gamma"]
+__all__ = [
+    "NEAR_RATE_GAP",
+    "TAYLOR_TOL",
+    "Basis",
+    "ep_add",
+    "ep_eval_groups",
+    "ep_lag",
+    "ep_roots",
+    "ep_scale",
+    "product_keys",
+    "reg_gamma",
+]
 
 # during set-up the coefficients are vectors (linear in the inputs of the edge filter).
 
@@ -34,8 +45,52 @@ def ep_add(out: dict, key: tuple[float, int], c: Any) -> None:
     out[key] = out[key] + c if key in out else c
 
 
-def ep_lag(lam: float, y0: Any, f: dict) -> dict:
-    """Solution of ``y' = -lam y + f(s)``, ``y(0) = y0`` (``f`` an EP)."""
+#: Relative gap ``|mu - lam| / lam`` below which :func:`ep_lag` (when asked to, on the float
+#: path) writes a term of rate ``mu`` in the confluent basis of the lag's own rate ``lam``.
+NEAR_RATE_GAP = 0.01
+
+#: Bound on the truncation error of that rewriting, relative to the sup of the term (the
+#: float default; an exact number type passes one below its own precision).
+TAYLOR_TOL = 1e-17
+
+
+def _taylor_order(mu: float, lam: float, p: int, tol: float) -> int | None:
+    """Smallest ``K`` with ``sup_s |c s^p e^{-lam s} (e^{-kap s} - T_K(kap s))|`` below the tolerance.
+
+    ``kap = mu - lam`` and ``T_K`` is the Taylor polynomial of ``e^{-kap s}`` of degree ``K``.
+    Lagrange's remainder bounds the difference by ``|kap s|^(K+1) / (K+1)! max(1, e^{-kap s})``,
+    so the error is at most ``|c| |kap|^(K+1) / (K+1)! sup_s s^n e^{-m s}`` with
+    ``n = p + K + 1``, ``m = min(mu, lam)`` and ``sup_s s^n e^{-m s} = (n / (m e))^n``; it is
+    compared with ``sup_s |c s^p e^{-mu s}| = |c| (p / (mu e))^p``. ``None`` when no order
+    up to 120 suffices.
+    """
+    kap = abs(mu - lam)
+    m = min(mu, lam)
+    scale = p * (math.log(p) - math.log(mu) - 1.0) if p else 0.0
+    for K in range(121):
+        n = p + K + 1
+        bound = (K + 1) * math.log(kap) - math.lgamma(K + 2) + n * (math.log(n) - math.log(m) - 1.0)
+        if bound - scale <= math.log(tol):
+            return K
+    return None
+
+
+def ep_lag(lam: float, y0: Any, f: dict, *, near: float = 0.0, tol: float = TAYLOR_TOL) -> dict:
+    """Solution of ``y' = -lam y + f(s)``, ``y(0) = y0`` (``f`` an EP).
+
+    A term ``c s^p e^{-mu s}`` of ``f`` with ``mu == lam`` gives the confluent term
+    ``c s^(p+1) e^{-lam s} / (p + 1)``; one with ``mu != lam`` gives terms of both rates
+    with coefficients ``c p! / (mu - lam)^(k+1)``. When the rates are distinct but close,
+    those coefficients are large and cancel (every evaluation, and every re-anchoring of
+    the state from them, loses about ``log10(lam / |mu - lam|)`` digits per lag), so with
+    ``near > 0`` a term with ``0 < |mu - lam| <= near * lam`` is first rewritten in the
+    basis of ``lam``: ``s^p e^{-mu s} = s^p e^{-lam s} e^{-(mu - lam) s}`` with the
+    exponential of the small rate difference replaced by its Taylor polynomial, of the
+    degree that bounds the truncation error by ``tol`` times the term's sup over
+    ``s >= 0`` (:func:`_taylor_order`). With the float default the result is exact to
+    rounding, at the price of more (confluent) terms; an exact number type (``mpmath``)
+    passes a ``tol`` below its own precision, and ``tol = 0`` keeps the distinct formula.
+    """
     out: dict = {}
     ep_add(out, (lam, 0), y0)
     for (mu, p), c in f.items():
@@ -43,6 +98,12 @@ def ep_lag(lam: float, y0: Any, f: dict) -> dict:
             ep_add(out, (lam, p + 1), c / (p + 1))
             continue
         kap = mu - lam
+        close = tol > 0 and mu > 0 and lam > 0 and abs(kap) <= near * lam
+        K = _taylor_order(mu, lam, p, tol) if close else None
+        if K is not None:  # close rates: Taylor in the small difference, then confluent
+            for k in range(K + 1):
+                ep_add(out, (lam, p + k + 1), c * ((-kap) ** k / math.factorial(k)) / (p + k + 1))
+            continue
         fact = math.factorial(p)
         ep_add(out, (lam, 0), c * fact / kap ** (p + 1))
         for k in range(p + 1):

@@ -170,6 +170,12 @@ CASES = {
         FilteredSquareWave(period=4.0),
         OrchestratedCoupling(a_min=0.3, a_max=6.0, eps=0.08, zeta1=400.0, zeta2=500.0, psi=300.0),
     ),
+    # close rates: a confluent basis of 26 terms, more than one 8-lane vector call per edge
+    "ws-petc-close-rates": lambda: (
+        _ws(30, 4, 0.2, 8),
+        FilteredSquareWave(period=4.0),
+        OrchestratedCoupling(a_min=0.3, a_max=6.0, eps=0.08, zeta1=500.0, zeta2=501.0, psi=499.0),
+    ),
     "ws-setc": lambda: (
         _ws(50, 4, 0.2, 6, leaders=(0, 9)),
         FilteredSquareWave(period=4.0),

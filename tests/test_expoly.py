@@ -1,6 +1,9 @@
 """Exponential-polynomial basis: integrals by recurrence against scipy's incomplete gamma."""
 
+import math
+
 import numpy as np
+import pytest
 
 from hybrid_oc.expoly import Basis
 
@@ -16,3 +19,71 @@ def test_integrals_match_gammainc_to_a_few_ulp_of_the_term_scale():
     assert np.allclose(fast[:, ~pos], ref[:, ~pos], rtol=1e-15, atol=0)
     assert np.all(fast[0] == 0.0)
     assert np.all(fast >= 0.0)
+
+
+# --------------------------------------------------------------------------- close rates
+def _lag_cascade_mp(rates, s_values, tol):
+    """The weight ``a`` of the gamma -> theta -> a cascade (active mode) at 60 digits.
+
+    ``tol = 0`` keeps the distinct-rate formula, which at 60 digits loses ~12 of them for
+    the closest rates here: the truth.
+    """
+    import mpmath as mp
+
+    from hybrid_oc.coupling import filter_closed_form_parts
+
+    with mp.workdps(60):
+        eye = np.empty((5, 5), dtype=object)
+        for r in range(5):
+            for c in range(5):
+                eye[r, c] = mp.mpf(int(r == c))
+        inp = [mp.mpf(v) for v in (0.8, 2.0, 5.0, 0.3, 0.3)]
+        a = filter_closed_form_parts(rates, 18.0, eye, mp.mpf, tol)[1][2]
+        return [
+            float(
+                sum(
+                    sum(c[k] * inp[k] for k in range(5)) * mp.mpf(s) ** p * mp.e ** (-lam * mp.mpf(s))
+                    for (lam, p), c in a.items()
+                )
+            )
+            for s in s_values
+        ]
+
+
+@pytest.mark.parametrize("rates", [(500.0, 500.001, 499.999), (500.0, 501.0, 499.0), (500.0, 504.9, 495.1)])
+def test_close_rates_are_written_confluently_and_agree_with_the_distinct_formula(rates):
+    from hybrid_oc.coupling import OrchestratedCoupling
+
+    form = OrchestratedCoupling(a_min=0.3, a_max=18.0, zeta1=rates[0], zeta2=rates[1], psi=rates[2]).filter_closed_form()
+    used = np.any(form.forms[1, 2] != 0.0, axis=0)  # columns of the weight a (active mode)
+    assert set(form.basis.lam[used].tolist()) == {0.0, rates[0]}  # one rate: zeta1's
+    assert form.basis.pw[used].max() > 2  # the Taylor terms
+    assert np.abs(form.forms[1, 2]).max() < 1e7  # no cancelling coefficients ~ 1 / gap^2
+    s = np.array([0.0, 1e-5, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 1.0])
+    inp = np.array([0.8, 2.0, 5.0, 0.3, 0.3])
+    got = form.basis.values(s) @ (inp @ form.forms[1, 2])
+    ref = np.array(_lag_cascade_mp(rates, s, tol=0.0))
+    np.testing.assert_allclose(got, ref, rtol=4e-15, atol=0)
+    # the mp rewriting with a tolerance below its precision agrees with the exact formula
+    np.testing.assert_allclose(_lag_cascade_mp(rates, s, tol=1e-65), ref, rtol=1e-15, atol=0)
+
+
+def test_taylor_order_meets_its_bound():
+    from hybrid_oc.expoly import _taylor_order
+
+    rng = np.random.default_rng(3)
+    s = np.concatenate([np.linspace(0, 0.2, 4001), np.linspace(0.2, 3.0, 500)])
+    for _ in range(40):
+        lam = float(rng.uniform(10.0, 1000.0))
+        mu = lam * (1 + float(rng.uniform(-0.01, 0.01)))
+        p = int(rng.integers(0, 12))
+        K = _taylor_order(mu, lam, p, 1e-12)
+        kap = mu - lam
+        taylor = sum((-kap * s) ** k / math.factorial(k) for k in range(K + 1))
+        err = np.abs(s**p * np.exp(-lam * s) * (np.exp(-kap * s) - taylor))
+        scale = (p / (mu * math.e)) ** p if p else 1.0
+        assert err.max() <= 1e-12 * scale * (1 + 1e-9)
+        if K > 0:  # one order less would not do everywhere (the bound is not loose by orders)
+            taylor1 = taylor - (-kap * s) ** K / math.factorial(K)
+            err1 = np.abs(s**p * np.exp(-lam * s) * (np.exp(-kap * s) - taylor1))
+            assert err1.max() > 1e-16 * scale

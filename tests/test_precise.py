@@ -165,6 +165,11 @@ def test_sampled_engine_is_compared_by_order_only():
         {"exclusion": False},
         {"zeta1": 300.0, "zeta2": 500.0, "psi": 700.0},
         {"zeta1": 500.0, "zeta2": 500.0, "psi": 200.0},
+        # distinct but close rates, written confluently by both number types (with the
+        # distinct formula the precise engine's step bound stalled after one event, and
+        # the double engine's event times were 4e-3 s off)
+        {"zeta1": 500.0, "zeta2": 500.001, "psi": 499.999},
+        {"zeta1": 500.0, "zeta2": 501.0, "psi": 499.0},
     ],
 )
 def test_law_variants_agree_with_the_exact_engine(overrides):

@@ -138,7 +138,9 @@ class PreciseMachine:
         for r in range(5):
             for c in range(5):
                 eye[r, c] = nums.one if r == c else nums.zero
-        parts = law.filter_closed_form_parts(eye=eye, num=num)
+        # close but distinct filter rates: the Taylor rewriting's truncation error stays
+        # below this precision
+        parts = law.filter_closed_form_parts(eye=eye, num=num, tol=10.0 ** -(nums.digits + 5))
         self.forms: dict[int, list[dict]] = {}
         for mode, variables in parts.items():
             self.forms[mode] = []
