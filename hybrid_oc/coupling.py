@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, real_number
-from hybrid_oc.expoly import NEAR_RATE_GAP, TAYLOR_TOL, Basis, ep_lag, ep_scale
+from hybrid_oc.expoly import TAYLOR_TOL, Basis, cluster_centres, ep_lag, ep_scale
 from hybrid_oc.network import Network
 
 __all__ = [
@@ -147,10 +147,10 @@ def filter_closed_form_parts(
         number type (default ``float``).
     tol : float, optional
         Rates that are distinct but within :data:`hybrid_oc.expoly.NEAR_RATE_GAP` of each
-        other are written in one confluent basis by a Taylor polynomial whose truncation
-        error is below ``tol`` relative (:func:`hybrid_oc.expoly.ep_lag`): the float
-        default ``1e-17`` is below rounding; an exact number type passes a ``tol`` below
-        its own precision.
+        other share one basis, the cluster's first rate, as series whose truncation error
+        is below ``tol`` relative (:func:`hybrid_oc.expoly.ep_lag`): the float default
+        ``1e-17`` is below rounding; an exact number type passes a ``tol`` below its own
+        precision; ``tol = 0`` keeps the distinct formula.
 
     Returns
     -------
@@ -163,11 +163,14 @@ def filter_closed_form_parts(
     if rates is not None:
         z1, z2, psi = (num(r) for r in rates)
         amax = num(a_max)
-        gam = ep_lag(psi, g0, {(zero, 0): psi * gt})
+        # close but distinct rates share one basis, centred on the first of them in the
+        # cascade (an empty map for equal or clearly distinct rates, or tol = 0)
+        centre = cluster_centres((psi, z2, z1)) if tol > 0 else {}
+        gam = ep_lag(psi, g0, {(zero, 0): psi * gt}, centre=centre.get(psi), tol=tol)
         for mode in (0, 1):
             rho = ep_scale(gam, amax) if mode else {(zero, 0): amin}
-            th = ep_lag(z2, th0, ep_scale(rho, z2), near=NEAR_RATE_GAP, tol=tol)
-            a = ep_lag(z1, a0, ep_scale(th, z1), near=NEAR_RATE_GAP, tol=tol)
+            th = ep_lag(z2, th0, ep_scale(rho, z2), centre=centre.get(z2), tol=tol)
+            a = ep_lag(z1, a0, ep_scale(th, z1), centre=centre.get(z1), tol=tol)
             parts[mode] = (gam, th, a)
     parts[HELD] = ({(zero, 0): g0}, {(zero, 0): th0}, {(zero, 0): a0})
     return parts

@@ -5,7 +5,8 @@ Between two broadcasts every target of the flow is constant, so the edge-weight 
 (a cascade of first-order lags), the canonical command on a half period and therefore
 the control signal and the node states are EPs of the time ``s`` since an anchor. This
 module holds the algebra only (no model): building the solution of a lag driven by an
-EP (:func:`ep_lag`, including the confluent case of equal rates), a vectorised term
+EP (:func:`ep_lag`, including the confluent case of equal rates and one basis for a
+cluster of close rates, :func:`cluster_centres`), a vectorised term
 basis with values, integrals and per-term bounds (:class:`Basis`), products of bases
 (:func:`product_keys`), the regularised incomplete gamma function used to integrate a
 term without cancellation (:func:`reg_gamma`), and exact root isolation of an EP by
@@ -29,6 +30,7 @@ __all__ = [
     "NEAR_RATE_GAP",
     "TAYLOR_TOL",
     "Basis",
+    "cluster_centres",
     "ep_add",
     "ep_eval_groups",
     "ep_lag",
@@ -45,12 +47,12 @@ def ep_add(out: dict, key: tuple[float, int], c: Any) -> None:
     out[key] = out[key] + c if key in out else c
 
 
-#: Relative gap ``|mu - lam| / lam`` below which :func:`ep_lag` (when asked to, on the float
-#: path) writes a term of rate ``mu`` in the confluent basis of the lag's own rate ``lam``.
-NEAR_RATE_GAP = 0.01
+#: Relative gap ``|mu - lam| / lam`` below which distinct rates count as close: a cluster
+#: of close rates shares one basis (:func:`cluster_centres`, :func:`ep_lag`).
+NEAR_RATE_GAP = 0.02
 
-#: Bound on the truncation error of that rewriting, relative to the sup of the term (the
-#: float default; an exact number type passes one below its own precision).
+#: Bound on the truncation error of the cluster's series (:func:`ep_lag`), relative to its
+#: largest term (the float default; an exact number type passes one below its precision).
 TAYLOR_TOL = 1e-17
 
 
@@ -75,40 +77,117 @@ def _taylor_order(mu: float, lam: float, p: int, tol: float) -> int | None:
     return None
 
 
-def ep_lag(lam: float, y0: Any, f: dict, *, near: float = 0.0, tol: float = TAYLOR_TOL) -> dict:
+def _mag(v: Any) -> float:
+    """Largest absolute value of a coefficient (a number or a vector of numbers), as float."""
+    return float(np.max(np.abs(v))) if np.ndim(v) else float(abs(v))
+
+
+def cluster_centres(rates: Any, near: float | None = None) -> dict:
+    """``{rate: centre}`` for rates that are distinct but close: single-linkage clusters of
+    the positive ``rates`` (neighbours within ``near`` relative), each with two or more
+    distinct rates, centred on the cluster's first rate in the order given. Rates
+    outside such a cluster are not keys. ``near`` defaults to :data:`NEAR_RATE_GAP`."""
+    near = NEAR_RATE_GAP if near is None else near
+    distinct = sorted({r for r in rates if r > 0})
+    groups: list[list] = []
+    for r in distinct:
+        if groups and r - groups[-1][-1] <= near * r:
+            groups[-1].append(r)
+        else:
+            groups.append([r])
+    out: dict = {}
+    for grp in groups:
+        if len(grp) > 1:
+            centre = next(r for r in rates if r in grp)
+            out.update(dict.fromkeys(grp, centre))
+    return out
+
+
+def ep_lag(lam: float, y0: Any, f: dict, *, centre: Any = None, tol: float = TAYLOR_TOL) -> dict:
     """Solution of ``y' = -lam y + f(s)``, ``y(0) = y0`` (``f`` an EP).
 
     A term ``c s^p e^{-mu s}`` of ``f`` with ``mu == lam`` gives the confluent term
     ``c s^(p+1) e^{-lam s} / (p + 1)``; one with ``mu != lam`` gives terms of both rates
-    with coefficients ``c p! / (mu - lam)^(k+1)``. When the rates are distinct but close,
-    those coefficients are large and cancel (every evaluation, and every re-anchoring of
-    the state from them, loses about ``log10(lam / |mu - lam|)`` digits per lag), so with
-    ``near > 0`` a term with ``0 < |mu - lam| <= near * lam`` is first rewritten in the
-    basis of ``lam``: ``s^p e^{-mu s} = s^p e^{-lam s} e^{-(mu - lam) s}`` with the
-    exponential of the small rate difference replaced by its Taylor polynomial, of the
-    degree that bounds the truncation error by ``tol`` times the term's sup over
-    ``s >= 0`` (:func:`_taylor_order`). With the float default the result is exact to
-    rounding, at the price of more (confluent) terms; an exact number type (``mpmath``)
-    passes a ``tol`` below its own precision, and ``tol = 0`` keeps the distinct formula.
+    with coefficients ``c p! / (mu - lam)^(k+1)``.
+
+    When rates are distinct but close those coefficients are large and cancel: every
+    evaluation, and every re-anchoring of a state from them, would lose about
+    ``log10(lam / |mu - lam|)`` digits per lag. For a ``lam`` in such a cluster of rates
+    (:func:`cluster_centres`) pass the cluster's ``centre`` ``r != lam``: the solution
+    is then written in the basis of ``r``, ``y = e^{-r s} sum_k a_k s^k``, with
+    ``a_0 = y(0)``, ``a_(k+1) = ((r - lam) a_k + g_k) / (k + 1)`` (``g_k`` the input's
+    coefficients on that basis), which is the equation term by term. The series is that
+    of ``e^{(r - lam) s}`` times a polynomial; it is cut where the bound on its tail
+    (:func:`_tail_bound`) falls below ``tol`` times its largest term. Input terms at
+    rates far from the cluster keep the distinct formula (their ``e^{-lam s}`` part
+    joins ``a_0``); close ones at a rate other than the centre are first rewritten in
+    its basis by a Taylor polynomial (:func:`_taylor_order`). With the float default
+    ``tol`` the result is exact to rounding; an exact number type (``mpmath``) passes a
+    ``tol`` below its own precision.
     """
     out: dict = {}
-    ep_add(out, (lam, 0), y0)
+    if centre is None or centre == lam:
+        ep_add(out, (lam, 0), y0)
+        for (mu, p), c in f.items():
+            if mu == lam:  # confluent term
+                ep_add(out, (lam, p + 1), c / (p + 1))
+                continue
+            kap = mu - lam
+            fact = math.factorial(p)
+            ep_add(out, (lam, 0), c * fact / kap ** (p + 1))
+            for k in range(p + 1):
+                ep_add(out, (mu, k), -c * fact / (kap ** (p + 1 - k) * math.factorial(k)))
+        return out
+    r0 = centre
+    width = 2.0 * abs(r0 - lam)  # input rates this close to the centre join its basis
+    g: dict[int, Any] = {}  # the input's coefficients on s^k e^{-r0 s}
+    a0 = y0
     for (mu, p), c in f.items():
-        if mu == lam:  # confluent term
-            ep_add(out, (lam, p + 1), c / (p + 1))
+        kap = mu - r0
+        if mu == r0:
+            ep_add(g, p, c)
             continue
-        kap = mu - lam
-        close = tol > 0 and mu > 0 and lam > 0 and abs(kap) <= near * lam
-        K = _taylor_order(mu, lam, p, tol) if close else None
-        if K is not None:  # close rates: Taylor in the small difference, then confluent
+        K = _taylor_order(mu, r0, p, tol) if mu > 0 and abs(kap) <= width else None
+        if K is not None:  # close to the centre: Taylor in the small difference
             for k in range(K + 1):
-                ep_add(out, (lam, p + k + 1), c * ((-kap) ** k / math.factorial(k)) / (p + k + 1))
+                ep_add(g, p + k, c * ((-kap) ** k / math.factorial(k)))
             continue
+        # far from the cluster: the distinct formula, whose e^{-lam s} part joins the
+        # homogeneous solution (expanded in the basis of r0 by the recursion)
+        kl = mu - lam
         fact = math.factorial(p)
-        ep_add(out, (lam, 0), c * fact / kap ** (p + 1))
+        a0 = a0 + c * fact / kl ** (p + 1)
         for k in range(p + 1):
-            ep_add(out, (mu, k), -c * fact / (kap ** (p + 1 - k) * math.factorial(k)))
+            ep_add(out, (mu, k), -c * fact / (kl ** (p + 1 - k) * math.factorial(k)))
+    delta = r0 - lam
+    top = max(g) if g else -1
+    coefs = [a0]
+    scale = _mag(a0)
+    k = 0
+    while True:
+        nxt = (delta * coefs[k] + g[k]) / (k + 1) if k in g else delta * coefs[k] / (k + 1)
+        coefs.append(nxt)
+        k += 1
+        mag = _mag(nxt)
+        if mag:
+            scale = max(scale, mag * math.exp(k * (math.log(k) - math.log(r0) - 1.0)))
+        if k > top and _tail_bound(mag, k, abs(delta), r0) <= tol * scale:
+            break
+        if k > top + 400:
+            raise ArithmeticError(f"ep_lag: the series at rate {r0} did not converge (lam = {lam})")
+    for q, c in enumerate(coefs):
+        ep_add(out, (r0, q), c)
     return out
+
+
+def _tail_bound(a_n: float, n: int, d: float, r: float) -> float:
+    """Bound on ``sup_s e^{-r s} |sum_{j > n} a_j s^j|`` for ``a_(j+1) = d' a_j / (j + 1)``,
+    ``|d'| = d``, beyond the input's degree: the tail is at most
+    ``|a_n| s^n (e^{d s} - 1) <= |a_n| d s^(n+1) e^{d s}``, whose sup against
+    ``e^{-r s}`` is ``|a_n| d ((n + 1) / ((r - d) e))^(n + 1)``."""
+    if a_n == 0.0 or d == 0.0:
+        return 0.0
+    return a_n * d * math.exp((n + 1) * (math.log(n + 1) - math.log(r - d) - 1.0))
 
 
 def ep_scale(f: dict, c: Any) -> dict:

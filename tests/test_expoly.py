@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hybrid_oc.expoly import Basis
 
@@ -51,14 +53,18 @@ def _lag_cascade_mp(rates, s_values, tol):
 
 
 @pytest.mark.parametrize("rates", [(500.0, 500.001, 499.999), (500.0, 501.0, 499.0), (500.0, 504.9, 495.1)])
-def test_close_rates_are_written_confluently_and_agree_with_the_distinct_formula(rates):
+def test_close_rates_share_one_basis_and_agree_with_the_distinct_formula(rates):
     from hybrid_oc.coupling import OrchestratedCoupling
 
     form = OrchestratedCoupling(a_min=0.3, a_max=18.0, zeta1=rates[0], zeta2=rates[1], psi=rates[2]).filter_closed_form()
     used = np.any(form.forms[1, 2] != 0.0, axis=0)  # columns of the weight a (active mode)
-    assert set(form.basis.lam[used].tolist()) == {0.0, rates[0]}  # one rate: zeta1's
+    rates_a = set(form.basis.lam[used].tolist())
+    assert len(rates_a) == 2 and 0.0 in rates_a and rates_a <= {0.0, *rates}  # one cluster rate
     assert form.basis.pw[used].max() > 2  # the Taylor terms
-    assert np.abs(form.forms[1, 2]).max() < 1e7  # no cancelling coefficients ~ 1 / gap^2
+    # no cancelling terms of size ~ 1 / gap^2: each term's coefficient times its sup over s
+    b = form.basis
+    peak = np.where(b.pos, np.divide(b.pw, b.lam * math.e, out=np.zeros(b.nb), where=b.pos) ** b.pw, 1.0)
+    assert (np.abs(form.forms[1, 2]) * peak).max() < 1e3
     s = np.array([0.0, 1e-5, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 1.0])
     inp = np.array([0.8, 2.0, 5.0, 0.3, 0.3])
     got = form.basis.values(s) @ (inp @ form.forms[1, 2])
@@ -87,3 +93,26 @@ def test_taylor_order_meets_its_bound():
             taylor1 = taylor - (-kap * s) ** K / math.factorial(K)
             err1 = np.abs(s**p * np.exp(-lam * s) * (np.exp(-kap * s) - taylor1))
             assert err1.max() > 1e-16 * scale
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    base=st.floats(1.0, 2000.0),
+    gaps=st.tuples(*[st.sampled_from([0.0, 1e-9, -3e-7, 1e-5, -2e-4, 3e-3, -0.0099, 0.0101, 0.05, -0.3])] * 2),
+    which=st.permutations([0, 1, 2]),
+)
+def test_filter_closed_form_any_rates_against_60_digits(base, gaps, which):
+    """Equal, close, borderline and distinct rates in any order: the float closed form
+    of the weight within 1e-11 relative of the 60-digit distinct formula (a one-shot
+    evaluation; close rates within 1e-14)."""
+    from hybrid_oc.coupling import OrchestratedCoupling
+
+    r = [base, base * (1 + gaps[0]), base * (1 + gaps[1])]
+    rates = tuple(r[k] for k in which)
+    form = OrchestratedCoupling(a_min=0.3, a_max=18.0, zeta1=rates[0], zeta2=rates[1], psi=rates[2]).filter_closed_form()
+    s = np.array([0.0, 0.01, 0.3, 1.0, 2.0, 5.0, 12.0]) / base
+    inp = np.array([0.8, 2.0, 5.0, 0.3, 0.3])
+    got = form.basis.values(s) @ (inp @ form.forms[1, 2])
+    ref = np.array(_lag_cascade_mp(rates, s, tol=0.0))
+    close = all(abs(g) <= 0.01 for g in gaps)  # every pair within the merging gap
+    np.testing.assert_allclose(got, ref, rtol=1e-14 if close else 1e-11, atol=0)
