@@ -68,18 +68,33 @@ def _taylor_order(mu: float, lam: float, p: int, tol: float) -> int | None:
     """
     kap = abs(mu - lam)
     m = min(mu, lam)
-    scale = p * (math.log(p) - math.log(mu) - 1.0) if p else 0.0
+    scale = p * (math.log(p) - _log(mu) - 1.0) if p else 0.0
+    log_kap, log_m, log_tol = _log(kap), _log(m), _log(tol)
     for K in range(121):
         n = p + K + 1
-        bound = (K + 1) * math.log(kap) - math.lgamma(K + 2) + n * (math.log(n) - math.log(m) - 1.0)
-        if bound - scale <= math.log(tol):
+        bound = (K + 1) * log_kap - math.lgamma(K + 2) + n * (math.log(n) - log_m - 1.0)
+        if bound - scale <= log_tol:
             return K
     return None
 
 
-def _mag(v: Any) -> float:
-    """Largest absolute value of a coefficient (a number or a vector of numbers), as float."""
-    return float(np.max(np.abs(v))) if np.ndim(v) else float(abs(v))
+def _log(x: Any) -> float:
+    """Natural logarithm of a number ``>= 0`` of any type, as a float (``-inf`` for 0):
+    ``math.log`` in the float range, the number type's own (mpmath's) beyond it."""
+    v = float(x)
+    if 1e-300 < v < 1e300:
+        return math.log(v)
+    if x == 0:
+        return -math.inf
+    import mpmath  # only numbers outside the float range (the precise engine) get here
+
+    return float(mpmath.log(x))
+
+
+def _log_abs(v: Any) -> np.ndarray:
+    """``log |c|`` of each component of a coefficient (a number or a vector of numbers)."""
+    comps = np.ravel(np.asarray(v, dtype=object)) if np.ndim(v) else [v]
+    return np.array([_log(abs(c)) for c in comps])
 
 
 def cluster_centres(rates: Any, near: float | None = None) -> dict:
@@ -117,8 +132,9 @@ def ep_lag(lam: float, y0: Any, f: dict, *, centre: Any = None, tol: float = TAY
     is then written in the basis of ``r``, ``y = e^{-r s} sum_k a_k s^k``, with
     ``a_0 = y(0)``, ``a_(k+1) = ((r - lam) a_k + g_k) / (k + 1)`` (``g_k`` the input's
     coefficients on that basis), which is the equation term by term. The series is that
-    of ``e^{(r - lam) s}`` times a polynomial; it is cut where the bound on its tail
-    (:func:`_tail_bound`) falls below ``tol`` times its largest term. Input terms at
+    of ``e^{(r - lam) s}`` times a polynomial; it is cut where a bound on its tail falls
+    below ``tol`` times its largest term, for each component of the coefficients (in
+    logarithms, so that any number type and rate is fine). Input terms at
     rates far from the cluster keep the distinct formula (their ``e^{-lam s}`` part
     joins ``a_0``); close ones at a rate other than the centre are first rewritten in
     its basis by a Taylor polynomial (:func:`_taylor_order`). With the float default
@@ -160,34 +176,38 @@ def ep_lag(lam: float, y0: Any, f: dict, *, centre: Any = None, tol: float = TAY
         for k in range(p + 1):
             ep_add(out, (mu, k), -c * fact / (kl ** (p + 1 - k) * math.factorial(k)))
     delta = r0 - lam
+    if not abs(delta) < r0:
+        raise ValueError(f"ep_lag: the centre {r0!r} must lie within its own size of lam = {lam!r}")
     top = max(g) if g else -1
     coefs = [a0]
-    scale = _mag(a0)
+    # the stopping rule in logarithms, per component of the coefficient vectors: each
+    # component's tail below tol times that component's largest term (a component may
+    # be orders of magnitude below another one, e.g. one scaled by a tiny a_max)
+    log_tol = _log(tol)
+    log_d = _log(abs(delta))
+    log_gap = _log(r0 - abs(delta))
+    log_r = _log(r0)
+    log_scale = _log_abs(a0)
     k = 0
     while True:
         nxt = (delta * coefs[k] + g[k]) / (k + 1) if k in g else delta * coefs[k] / (k + 1)
         coefs.append(nxt)
         k += 1
-        mag = _mag(nxt)
-        if mag:
-            scale = max(scale, mag * math.exp(k * (math.log(k) - math.log(r0) - 1.0)))
-        if k > top and _tail_bound(mag, k, abs(delta), r0) <= tol * scale:
-            break
+        log_mag = _log_abs(nxt)
+        log_scale = np.maximum(log_scale, log_mag + k * (math.log(k) - log_r - 1.0))
+        if k > top:
+            # past the input's degree a_(j+1) = delta a_j / (j + 1); with n! m! <= (n + m)!
+            # the tail beyond a_k is at most |a_k| s^k (e^{d s} - 1) <= |a_k| d s^(k+1) e^{d s}
+            # (d = |delta| < r), whose sup against e^{-r s} is |a_k| d ((k+1)/((r-d) e))^(k+1)
+            log_tail = log_mag + log_d + (k + 1) * (math.log(k + 1) - log_gap - 1.0)
+            live = log_scale > -math.inf
+            if np.all(log_tail[live] <= log_tol + log_scale[live]):
+                break
         if k > top + 400:
-            raise ArithmeticError(f"ep_lag: the series at rate {r0} did not converge (lam = {lam})")
+            raise ArithmeticError(f"ep_lag: the series at rate {r0!r} did not converge (lam = {lam!r})")
     for q, c in enumerate(coefs):
         ep_add(out, (r0, q), c)
     return out
-
-
-def _tail_bound(a_n: float, n: int, d: float, r: float) -> float:
-    """Bound on ``sup_s e^{-r s} |sum_{j > n} a_j s^j|`` for ``a_(j+1) = d' a_j / (j + 1)``,
-    ``|d'| = d``, beyond the input's degree: the tail is at most
-    ``|a_n| s^n (e^{d s} - 1) <= |a_n| d s^(n+1) e^{d s}``, whose sup against
-    ``e^{-r s}`` is ``|a_n| d ((n + 1) / ((r - d) e))^(n + 1)``."""
-    if a_n == 0.0 or d == 0.0:
-        return 0.0
-    return a_n * d * math.exp((n + 1) * (math.log(n + 1) - math.log(r - d) - 1.0))
 
 
 def ep_scale(f: dict, c: Any) -> dict:

@@ -116,3 +116,68 @@ def test_filter_closed_form_any_rates_against_60_digits(base, gaps, which):
     ref = np.array(_lag_cascade_mp(rates, s, tol=0.0))
     close = all(abs(g) <= 0.01 for g in gaps)  # every pair within the merging gap
     np.testing.assert_allclose(got, ref, rtol=1e-14 if close else 1e-11, atol=0)
+
+
+def _cascade_expm(rates, a_min, a_max, s, mode, dps):
+    """``(gamma, theta, a)`` per unit input at ``s``: the cascade's matrix exponential at
+    ``dps`` digits (an independent reference: no exponential polynomials)."""
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        z1, z2, psi = (mp.mpf(r) for r in rates)
+        M = mp.zeros(5, 5)  # state (gamma, theta, a, gamma_target, a_min)
+        M[0, 0], M[0, 3] = -psi, psi
+        M[1, 1] = -z2
+        if mode:
+            M[1, 0] = z2 * mp.mpf(a_max)
+        else:
+            M[1, 4] = z2
+        M[2, 2], M[2, 1] = -z1, z1
+        E = mp.expm(M * mp.mpf(s))
+        return [[E[v, j] for j in range(5)] for v in range(3)]
+
+
+@pytest.mark.parametrize("base", [1e-3, 1e6])
+def test_cluster_series_meets_the_precise_engines_tolerance(base):
+    """The mpmath closed form with the precise engine's tol = 10^-(digits + 5) at 100
+    digits, far from rate 1: the stopping rule works in logarithms (in floats it stopped
+    at 1e-81 for rates near 1e-3)."""
+    import mpmath as mp
+
+    from hybrid_oc.coupling import OrchestratedCoupling
+
+    rates = (base * 1.0396, base * 1.0198, base)  # a chain of close rates, zeta1..psi
+    law = OrchestratedCoupling(a_min=0.3, a_max=18.0, zeta1=rates[0], zeta2=rates[1], psi=rates[2])
+    with mp.workdps(110):
+        eye = np.empty((5, 5), dtype=object)
+        for r in range(5):
+            for c in range(5):
+                eye[r, c] = mp.mpf(int(r == c))
+        parts = law.filter_closed_form_parts(eye=eye, num=mp.mpf, tol=mp.mpf(10) ** -105)
+        for s in (mp.mpf(1) / base, mp.mpf(20) / base):
+            ref = _cascade_expm(rates, 0.3, 18.0, s, 1, 240)
+            for v in range(3):
+                got = [mp.mpf(0)] * 5
+                for (lam, p), vec in parts[1][v].items():
+                    f = s**p * mp.exp(-lam * s)
+                    got = [g + f * c for g, c in zip(got, vec, strict=True)]
+                for j in range(5):
+                    assert abs(got[j] - ref[v][j]) <= mp.mpf(10) ** -100 * max(1, abs(ref[v][j]))
+
+
+def test_cluster_series_holds_each_input_to_its_own_scale():
+    """With a tiny a_max the gamma0 column of the weight is 1e-6 of the others: the
+    series is cut per component (taking the largest component stopped at 3e-12)."""
+    from hybrid_oc.coupling import OrchestratedCoupling
+
+    rates = (500.001, 499.999, 500.0)
+    form = OrchestratedCoupling(a_min=1e-7, a_max=1e-6, zeta1=rates[0], zeta2=rates[1], psi=rates[2]).filter_closed_form()
+    s = np.array([1e-4, 2e-3, 1e-2, 5e-2])
+    V = form.basis.values(s)
+    ref = np.array([[[float(x) for x in row] for row in _cascade_expm(rates, 1e-7, 1e-6, t, 1, 60)] for t in s])
+    for v in range(3):
+        for j in range(5):
+            r = ref[:, v, j]
+            if np.any(r):
+                got = V @ form.forms[1, v, j]
+                assert np.max(np.abs(got - r)) <= 2e-15 * np.max(np.abs(r)), (v, j)

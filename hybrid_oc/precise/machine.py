@@ -140,7 +140,7 @@ class PreciseMachine:
                 eye[r, c] = nums.one if r == c else nums.zero
         # close but distinct filter rates: the Taylor rewriting's truncation error stays
         # below this precision
-        parts = law.filter_closed_form_parts(eye=eye, num=num, tol=10.0 ** -(nums.digits + 5))
+        parts = law.filter_closed_form_parts(eye=eye, num=num, tol=num(10) ** -(nums.digits + 5))
         self.forms: dict[int, list[dict]] = {}
         for mode, variables in parts.items():
             self.forms[mode] = []
