@@ -92,14 +92,30 @@ def _bash_lines(slow: bool) -> list[tuple[str, int]]:
     return out
 
 
-def _run(line: str, cwd: Path) -> subprocess.CompletedProcess:
+def _run(line: str, cwd: Path, root: Path = ROOT) -> subprocess.CompletedProcess:
     argv = shlex.split(line)
     if argv[0] == "hybrid-oc":
         argv = [sys.executable, "-m", "hybrid_oc", *argv[1:]]
     elif argv[0] == "python":
         argv = [sys.executable, *argv[1:]]
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
+    env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
     return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, env=env, timeout=900)
+
+
+def _repository_copy(tmp: Path) -> Path:
+    """The repository with a copy of ``reports/`` (the report commands write their files
+    next to their modules) and links to everything else: the commands run as in a
+    checkout and the checkout itself is never written."""
+    repo = tmp / "repo"
+    repo.mkdir()
+    for entry in ROOT.iterdir():
+        if entry.name == ".git":
+            continue
+        if entry.name == "reports":
+            shutil.copytree(entry, repo / "reports", ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            (repo / entry.name).symlink_to(entry)
+    return repo
 
 
 def _prepare(cwd: Path) -> None:
@@ -118,17 +134,19 @@ def test_bash_line_runs(line, code, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize(("line", "code"), _bash_lines(slow=True))
 def test_slow_bash_line_runs(line, code, tmp_path):
-    _prepare(tmp_path)
-    # the report commands write the repository's reports/ (the README's main jobs): keep
-    # the checkout as it was, so that a test run leaves no tracked file modified
-    keep = tmp_path / "reports-before"
-    shutil.copytree(ROOT / "reports", keep)
-    try:
-        r = _run(line, tmp_path)
-    finally:
-        shutil.rmtree(ROOT / "reports")
-        shutil.copytree(keep, ROOT / "reports")
+    # the report commands write reports/ (the README's main jobs): they run in a copy of
+    # the repository, so that a test run, even an interrupted one, leaves the checkout as
+    # it was
+    repo = _repository_copy(tmp_path)
+    before = {p: p.stat().st_mtime_ns for p in (ROOT / "reports").rglob("*") if p.is_file()}
+    r = _run(line, repo, root=repo)
     assert r.returncode == code, f"{line}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    assert "Traceback" not in r.stderr
+    after = {p: p.stat().st_mtime_ns for p in (ROOT / "reports").rglob("*") if p.is_file()}
+    assert after == before  # the checkout's reports/ untouched
+    if line.startswith("python -m reports.reproduce"):  # the copy got the main job's files
+        md = "reports/paper_reproduction.md"
+        assert (repo / md).stat().st_mtime_ns > before[ROOT / md]
 
 
 @pytest.mark.parametrize("index", [i for i, (k, _) in enumerate(BLOCKS) if k == "toml"])
