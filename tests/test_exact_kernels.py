@@ -159,6 +159,12 @@ CASES = {
         OrchestratedCoupling(a_min=0.3, a_max=6.0, eps=0.08, exclusion=False),
     ),
     "tree-petc-max": lambda: (_tree(30, 2), FilteredSquareWave(period=4.0), PETC),
+    # a hub whose 40 leaves all read its row (Remark 4 max): decided once per re-anchoring
+    "star-petc-max": lambda: (
+        Network(41, [(0, j) for j in range(1, 41)], leaders=(1,)),
+        FilteredSquareWave(period=4.0),
+        PETC,
+    ),
     "tree-petc-mirror": lambda: (
         _tree(30, 3),
         FilteredSquareWave(period=4.0),

@@ -304,6 +304,10 @@ KERNEL_FIELDS = (
     ("isc", types.int64[::1]),
     ("stats", types.int64[::1]),
     ("prof", types.float64[::1]),
+    # Remark 4 max rows already decided in this re-anchoring (stamp, maximiser, kink)
+    ("mx_mark", types.int64[::1]),
+    ("mx_pick", types.int64[::1]),
+    ("mx_kink", types.float64[::1]),
 )
 
 
@@ -522,6 +526,9 @@ def make_state(arrays):  # pragma: no cover - compiled
     st.isc = unowned(arrays[116])
     st.stats = unowned(arrays[117])
     st.prof = unowned(arrays[118])
+    st.mx_mark = unowned(arrays[119])
+    st.mx_pick = unowned(arrays[120])
+    st.mx_kink = unowned(arrays[121])
     return st
 
 
@@ -1678,6 +1685,10 @@ def recompute(ks, nodes, nn, t):  # pragma: no cover - compiled
     lead_rows = np.empty((nlead, nbw * nbc)) if (nlead > 0 and not seq_products) else ks.pm
     lead_pos = np.empty(nlead, dtype=np.int64) if (nlead > 0 and not seq_products) else ks.one
     nl = 0
+    # a row that several max edges read (the leaves of one hub) is decided once: the
+    # maximiser and the kink depend on the row and t only
+    ks.isc[STAMP] += 1
+    mstamp = ks.isc[STAMP]
     for q in range(nn):
         i = nodes[q]
         ks.f_kink[q] = math.inf
@@ -1687,11 +1698,20 @@ def recompute(ks, nodes, nn, t):  # pragma: no cover - compiled
         k_i = ks.kf[i]
         for e in range(lo, hi):
             if (ks.einfo[e] & 3) == 2:
-                f = pick_max(ks, ks.dst[e])
+                row = ks.dst[e]
+                if ks.mx_mark[row] != mstamp:
+                    f = pick_max(ks, row)
+                    kink = math.inf
+                    if predict_on:
+                        s_hi = pymin(ks.fpar[F_KINK_WINDOW] / ks.fpar[F_LAM_MIN], horizon - t)
+                        kink = kink_time(ks, f, row, s_hi) if s_hi > 0 else math.inf
+                    ks.mx_mark[row] = mstamp
+                    ks.mx_pick[row] = f
+                    ks.mx_kink[row] = kink
+                f = ks.mx_pick[row]
                 ks.maxpick[e] = f
                 if predict_on:
-                    s_hi = pymin(ks.fpar[F_KINK_WINDOW] / ks.fpar[F_LAM_MIN], horizon - t)
-                    ks.f_kink[q] = kink_time(ks, f, ks.dst[e], s_hi) if s_hi > 0 else math.inf
+                    ks.f_kink[q] = ks.mx_kink[row]
         for b in range(nb):
             ks.u_coef[i, b] = 0.0
         # np.add.reduceat over the row of A[eff_e, b] * w_e (w_e = edge_offsets): the

@@ -284,14 +284,22 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             mir = role == 1
             eff[mir] = net.rev[E[mir]]
             kinks: dict[int, float] = {}
+            # a row that several max edges read (the leaves of one hub) is decided once
+            decided: dict[int, tuple[int, float]] = {}
             for q in np.flatnonzero(role == 2):
-                e = int(E[q])
-                chosen, cands = self._pick_max(int(dst[q]))
+                e, row = int(E[q]), int(dst[q])
+                if row not in decided:
+                    chosen, cands = self._pick_max(row)
+                    kink = math.inf
+                    if self.predict_on:
+                        s_hi = min(self.opts.kink_window / self.lam_min, self.horizon - t)
+                        kink = self._kink(chosen, cands, s_hi) if s_hi > 0 else math.inf
+                    decided[row] = (chosen, kink)
+                chosen, kink = decided[row]
                 eff[q] = chosen
                 self.maxpick[e] = chosen
                 if self.predict_on:
-                    s_hi = min(self.opts.kink_window / self.lam_min, self.horizon - t)
-                    kinks[int(src[q])] = self._kink(chosen, cands, s_hi) if s_hi > 0 else math.inf
+                    kinks[int(src[q])] = kink
         A = self.weight_coef[eff]
         xs = self.disc.xs
         k = net.k
@@ -656,6 +664,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "w_ival": np.zeros(eb.nb), "w_istamp": np.zeros(eb.nb, i64), "one": np.zeros(1, i64),
             "fpar": fpar, "ipar": ipar, "fsc": np.zeros(K.N_FSC), "isc": np.zeros(K.N_ISC, i64),
             "stats": np.zeros(len(K.STAT_KEYS), i64), "prof": np.zeros(K.N_PROF),
+            "mx_mark": np.zeros(n, i64), "mx_pick": np.zeros(n, i64), "mx_kink": np.zeros(n),
         }  # fmt: skip
         for name, arr in fields.items():
             if not (isinstance(arr, np.ndarray) and arr.flags.writeable):
