@@ -309,3 +309,23 @@ def test_benchmark_network_identical_slow():
     compiled, python = _run_both(aut, x0, 20.0)
     assert len(compiled.events) == 30971
     _assert_identical(compiled, python)
+
+
+def test_search_parks_only_with_progress_in_absolute_time():
+    """With a budget of one step a node 3.5e-18 short of delta, 0.019 s after its anchor,
+    took monotone steps of 1.5e-18 s: below half an ulp of the absolute time, so its check
+    entry came back at the same time forever (both loops hung). A search is now parked
+    only once its time has moved."""
+    g = nx.connected_watts_strogatz_graph(80, 4, 0.3, seed=0)
+    aut = HybridAutomaton(
+        Network(80, list(g.edges()), leaders=(0, 11)),
+        FilteredSquareWave(period=1.0),
+        OrchestratedCoupling(a_min=0.3, a_max=6.0, eps=0.08),
+        0.02,
+    )
+    x0 = np.random.default_rng(0).uniform(-0.3, 0.3, 80)
+    compiled, python = _run_both(aut, x0, 0.1, budget=1)
+    _assert_identical(compiled, python)
+    assert compiled.termination.name == "T_REACHED_END"
+    default = simulate_exact(aut, x0, 0.1)
+    assert len(compiled.events) == len(default.events)

@@ -40,11 +40,17 @@ later jump at the same instant.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from hybrid_oc.closedform.queue import CHECK, CROSS
 from hybrid_oc.errors import SimulationError
+
+#: Steps a crossing search may take past its budget while its time makes no progress in
+#: absolute terms (see :meth:`CrossingSearch._count_step`) before it counts as stalled.
+#: The compiled twin (kernels.py) reads it when it is compiled.
+NO_PROGRESS_STEPS = 4096
 
 __all__ = ["CrossingSearch", "ExponentialPiece", "LeaderRelativePiece", "derivative_bound"]
 
@@ -219,7 +225,9 @@ class CrossingSearch:
                 self._push(ta + max(root, s), CROSS, i)
             return
         e, v = self.error_and_rate(i, s)
-        for _ in range(self.opts.budget):
+        steps = 0
+        while steps < self.opts.budget or not (ta + s > t_from):
+            steps = self._count_step(steps, i, ta, s, v, lambda e=e: delta - abs(e))
             if s >= s_end:
                 return
             av = abs(v)
@@ -250,6 +258,19 @@ class CrossingSearch:
             s = self._safe_step(i, ta, s, delta - abs(e), av, B2, hb, v)
             e, v = self.error_and_rate(i, s)
         self._push(ta + s, CHECK, i)
+
+    def _count_step(self, steps: int, i: int, ta: float, s: float, v: float, gap: Any) -> int:
+        """One more step of a search. After ``budget`` steps the search is parked as a
+        check entry at ``ta + s``, but only once that time lies past ``t_from``: steps
+        shorter than half an ulp of the absolute time (a node an ulp from its threshold
+        long after its anchor) would park it at the same time again and again. Past
+        :data:`NO_PROGRESS_STEPS` more steps without that progress the search has stalled."""
+        if steps >= self.opts.budget + NO_PROGRESS_STEPS:
+            raise SimulationError(
+                f"the crossing search of node {i} stalled at t = {float(ta + s)!r} "
+                f"(guard gap {gap():.3g}, slope {v:.3g}): a grazing contact."
+            )
+        return steps + 1
 
     @staticmethod
     def _safe_step(i: int, ta: float, s: float, g: float, a: float, B2: float, hb: float, v: float) -> float:
@@ -287,7 +308,9 @@ class CrossingSearch:
         s = t_from - ta
         s_end = self.valid_until[i] - ta
         e, v = self.error_and_rate(i, s)
-        for _ in range(self.opts.budget):
+        steps = 0
+        while steps < self.opts.budget or not (ta + s > t_from):
+            steps = self._count_step(steps, i, ta, s, v, lambda s=s, e=e: piece.value(s)[0] - abs(e))
             if s >= s_end:
                 return
             thr, dthr = piece.value(s)

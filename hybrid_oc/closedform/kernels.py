@@ -44,6 +44,7 @@ from numba.core.typing.templates import AttributeTemplate, infer_getattr
 from numba.experimental import structref
 from numba.extending import intrinsic, models, register_model
 
+from hybrid_oc.closedform.crossing import NO_PROGRESS_STEPS
 from hybrid_oc.closedform.edges import first_overtake
 from hybrid_oc.closedform.kernels_status import (
     RUN_BATCH,
@@ -1139,7 +1140,18 @@ def predict(ks, i, t_from):  # pragma: no cover - compiled
         e, v = node_eval(ks, i, s)
         ks.stats[S_CFE] += 1
         done = False
-        for _ in range(ks.ipar[I_BUDGET]):
+        steps = 0
+        # CrossingSearch._count_step: park only with progress in absolute time
+        while steps < ks.ipar[I_BUDGET] or not (ta + s > t_from):
+            if steps >= ks.ipar[I_BUDGET] + NO_PROGRESS_STEPS:
+                ks.isc[ERR_NODE] = i
+                ks.fsc[X_ERR_T] = ta + s
+                ks.fsc[X_ERR_G] = delta - abs(e)
+                ks.fsc[X_ERR_V] = v
+                status = 1
+                done = True
+                break
+            steps += 1
             if s >= s_end:
                 done = True
                 break
