@@ -329,3 +329,20 @@ def test_search_parks_only_with_progress_in_absolute_time():
     assert compiled.termination.name == "T_REACHED_END"
     default = simulate_exact(aut, x0, 0.1)
     assert len(compiled.events) == len(default.events)
+
+
+def test_max_iterations_stops_a_search_on_both_paths():
+    """``ExactOptions.max_iterations`` bounds the search steps of a node between two of its
+    re-anchorings: a tiny bound ends the run with SOLVER_FAILED, identically on both loops."""
+    net, command, law = CASES["ws-petc"]()
+    aut = HybridAutomaton(net, command, law, 0.05)
+    x0 = np.random.default_rng(11).uniform(-1.0, 1.0, net.n)
+    full = simulate_exact(aut, x0, 4.5)
+    assert full.termination.name == "T_REACHED_END"
+    for bound in (2, 10):  # in the first searches (an arc at t = 0), and mid-run
+        compiled, python = _run_both(aut, x0, 4.5, max_iterations=bound)
+        assert compiled.termination.name == "SOLVER_FAILED"
+        assert "crossing search of node" in compiled.message
+        _assert_identical(compiled, python)
+        assert len(compiled.events) < len(full.events)
+    assert len(compiled.events) > 0

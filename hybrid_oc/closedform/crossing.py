@@ -264,8 +264,11 @@ class CrossingSearch:
         check entry at ``ta + s``, but only once that time lies past ``t_from``: steps
         shorter than half an ulp of the absolute time (a node an ulp from its threshold
         long after its anchor) would park it at the same time again and again. Past
-        :data:`NO_PROGRESS_STEPS` more steps without that progress the search has stalled."""
-        if steps >= self.opts.budget + NO_PROGRESS_STEPS:
+        :data:`NO_PROGRESS_STEPS` more steps without that progress, or past
+        ``ExactOptions.max_iterations`` steps since the node's last re-anchoring, the
+        search has stalled."""
+        self.search_steps[i] += 1
+        if steps >= self.opts.budget + NO_PROGRESS_STEPS or self.search_steps[i] > self.opts.max_iterations:
             raise SimulationError(
                 f"the crossing search of node {i} stalled at t = {float(ta + s)!r} "
                 f"(guard gap {gap():.3g}, slope {v:.3g}): a grazing contact."

@@ -139,8 +139,9 @@ N_FPAR = 15
     I_PROGRESS,
     I_MIN_PROJ,
     I_GEMV1,
-) = range(26)
-N_IPAR = 26
+    I_MAX_ITER,
+) = range(27)
+N_IPAR = 27
 # float state
 X_T, X_EFFORT, X_EFFORT_C, X_ERR_T, X_ERR_G, X_ERR_V, X_CMD_T = range(7)
 N_FSC = 8
@@ -309,6 +310,8 @@ KERNEL_FIELDS = (
     ("mx_mark", types.int64[::1]),
     ("mx_pick", types.int64[::1]),
     ("mx_kink", types.float64[::1]),
+    # search steps of each node since its last re-anchoring (ExactOptions.max_iterations)
+    ("search_steps", types.int64[::1]),
 )
 
 
@@ -530,6 +533,7 @@ def make_state(arrays):  # pragma: no cover - compiled
     st.mx_mark = unowned(arrays[119])
     st.mx_pick = unowned(arrays[120])
     st.mx_kink = unowned(arrays[121])
+    st.search_steps = unowned(arrays[122])
     return st
 
 
@@ -1152,6 +1156,15 @@ def predict(ks, i, t_from):  # pragma: no cover - compiled
                 done = True
                 break
             steps += 1
+            ks.search_steps[i] += 1
+            if ks.search_steps[i] > ks.ipar[I_MAX_ITER]:
+                ks.isc[ERR_NODE] = i
+                ks.fsc[X_ERR_T] = ta + s
+                ks.fsc[X_ERR_G] = delta - abs(e)
+                ks.fsc[X_ERR_V] = v
+                status = 1
+                done = True
+                break
             if s >= s_end:
                 done = True
                 break
@@ -1797,6 +1810,7 @@ def recompute(ks, nodes, nn, t):  # pragma: no cover - compiled
             k += 1
         ks.valid_until[i] = ks.f_send[q]
         ks.version[i] += 1
+        ks.search_steps[i] = 0
         ks.e0[i] = ks.x_anchor[i] - ks.xs[i]
         ks.xs_built[i] = ks.xs[i]
     ks.isc[NL_USED] = k

@@ -112,6 +112,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         self.term_e0 = self.node_records[:, 4]  # x_i - xs_i at the anchor (compiled kernels)
         self.u_coef = self.node_records[:, 5:]
         self.version = np.zeros(n, dtype=np.int64)
+        self.search_steps = np.zeros(n, dtype=np.int64)  # since the node's last re-anchoring
         self.maxpick = np.full(m, -1, dtype=np.int64)  # chosen candidate edge of max edges
         # edge filter states at their anchor times
         _, a, th, ga = aut.split(y0)
@@ -320,6 +321,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             self.node_log.record(nodes, t, np.column_stack([x_new, V]))
         self.valid_until[nodes] = s_end
         self.version[nodes] += 1
+        self.search_steps[nodes] = 0
         ub = self.u_basis
         keep = (np.abs(V) * self.term_cap > self.term_tol) | ((V != 0) & ~ub.pos)
         e0 = self.x_anchor[nodes] - self.disc.xs[nodes]
@@ -575,6 +577,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         fpar[K.F_DTHR], fpar[K.F_ETHR] = d_thr, e_thr
         ipar = np.zeros(K.N_IPAR, dtype=np.int64)
         ipar[K.I_BUDGET] = opts.budget
+        ipar[K.I_MAX_ITER] = opts.max_iterations
         ipar[K.I_MAX_EVENTS] = opts.max_events
         ipar[K.I_ZENO_JUMPS] = opts.zeno_jumps
         ipar[K.I_PREDICT] = int(predict)
@@ -665,6 +668,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "fpar": fpar, "ipar": ipar, "fsc": np.zeros(K.N_FSC), "isc": np.zeros(K.N_ISC, i64),
             "stats": np.zeros(len(K.STAT_KEYS), i64), "prof": np.zeros(K.N_PROF),
             "mx_mark": np.zeros(n, i64), "mx_pick": np.zeros(n, i64), "mx_kink": np.zeros(n),
+            "search_steps": np.zeros(n, i64),
         }  # fmt: skip
         for name, arr in fields.items():
             if not (isinstance(arr, np.ndarray) and arr.flags.writeable):

@@ -23,7 +23,9 @@ class ExactOptions:
     budget : int
         Safe steps per prediction before it is parked as a *check* entry in the queue.
     max_iterations : int
-        Safe steps per node interval before the run stops (``SOLVER_FAILED``).
+        Search steps (safe steps and monotone advances) of one node since its last
+        re-anchoring before the run stops (``SOLVER_FAILED``): a node that creeps towards
+        its threshold without crossing it.
     kink_window : float
         Remark 4 ``max`` kinks are searched on ``[0, kink_window / lambda_min]`` after
         each re-anchoring (``lambda_min`` the slowest weight rate).

@@ -140,7 +140,17 @@ def simulate_exact(
     aut.require_trigger("exact", ENGINE_TRIGGERS["exact"])
     mach = ClosedFormMachine(aut, x0, T, opts, predict=True)
     n = aut.n
-    mach.recompute(np.arange(n), 0.0)
+    try:
+        mach.recompute(np.arange(n), 0.0)
+    except SimulationError as exc:  # a first crossing search that stalls: an arc at t = 0
+        mach.stats["loop"] = "compiled" if mach.compiled else "python"
+        if mach.compiled:
+            mach.drain_logs()  # the anchor records of the nodes set up before the stall
+        no_events = EventTable.from_lists([], [], [], [], [])
+        return _finish(
+            mach, aut, x0, T, opts, start_wall, TerminationCause.SOLVER_FAILED, str(exc), 0.0, no_events,
+            np.empty((0, 3)),
+        )
     if mach.compiled:
         mach.stats["loop"] = "compiled"
         return _finish(mach, aut, x0, T, opts, start_wall, *_run_compiled(mach, opts, progress))
