@@ -1147,7 +1147,8 @@ def predict(ks, i, t_from):  # pragma: no cover - compiled
         steps = 0
         # CrossingSearch._count_step: park only with progress in absolute time
         while steps < ks.ipar[I_BUDGET] or not (ta + s > t_from):
-            if steps >= ks.ipar[I_BUDGET] + NO_PROGRESS_STEPS:
+            ks.search_steps[i] += 1
+            if steps >= ks.ipar[I_BUDGET] + NO_PROGRESS_STEPS or ks.search_steps[i] > ks.ipar[I_MAX_ITER]:
                 ks.isc[ERR_NODE] = i
                 ks.fsc[X_ERR_T] = ta + s
                 ks.fsc[X_ERR_G] = delta - abs(e)
@@ -1156,15 +1157,6 @@ def predict(ks, i, t_from):  # pragma: no cover - compiled
                 done = True
                 break
             steps += 1
-            ks.search_steps[i] += 1
-            if ks.search_steps[i] > ks.ipar[I_MAX_ITER]:
-                ks.isc[ERR_NODE] = i
-                ks.fsc[X_ERR_T] = ta + s
-                ks.fsc[X_ERR_G] = delta - abs(e)
-                ks.fsc[X_ERR_V] = v
-                status = 1
-                done = True
-                break
             if s >= s_end:
                 done = True
                 break
