@@ -47,8 +47,9 @@ def ep_add(out: dict, key: tuple[float, int], c: Any) -> None:
     out[key] = out[key] + c if key in out else c
 
 
-#: Relative gap ``|mu - lam| / lam`` below which distinct rates count as close: a cluster
-#: of close rates shares one basis (:func:`cluster_centres`, :func:`ep_lag`).
+#: Relative gap between two neighbouring rates (relative to the larger one) up to which
+#: distinct rates count as close: a cluster of close rates shares one basis
+#: (:func:`cluster_centres`, :func:`ep_lag`).
 NEAR_RATE_GAP = 0.02
 
 #: Bound on the truncation error of the cluster's series (:func:`ep_lag`), relative to its
