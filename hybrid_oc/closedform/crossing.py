@@ -269,10 +269,7 @@ class CrossingSearch:
         search has stalled."""
         self.search_steps[i] += 1
         if steps >= self.opts.budget + NO_PROGRESS_STEPS or self.search_steps[i] > self.opts.max_iterations:
-            raise SimulationError(
-                f"the crossing search of node {i} stalled at t = {float(ta + s)!r} "
-                f"(guard gap {gap():.3g}, slope {v:.3g}): a grazing contact."
-            )
+            raise stalled_error(i, ta + s, gap(), v)
         return steps + 1
 
     @staticmethod
@@ -283,10 +280,7 @@ class CrossingSearch:
         h = 2.0 * g / (a + math.sqrt(a * a + 2.0 * B2 * g)) if B2 > 0 else (g / a if a > 0 else math.inf)
         h = min(h, hb)
         if not (s + h > s):
-            raise SimulationError(
-                f"the crossing search of node {i} stalled at t = {float(ta + s)!r} "
-                f"(guard gap {g:.3g}, slope {v:.3g}): a grazing contact."
-            )
+            raise stalled_error(i, ta + s, g, v)
         return s + h
 
     def _predict_piece(self, i: int, t_from: float, piece: object) -> None:
@@ -404,3 +398,12 @@ class CrossingSearch:
                 return min(max(s_new, lo), hi)
             s = s_new
         return s
+
+
+def stalled_error(i: int, t: float, g: float, v: float) -> SimulationError:
+    """The error of a crossing search that stalled (both loops raise it; the compiled one
+    through :meth:`ClosedFormMachine.raise_stalled`)."""
+    return SimulationError(
+        f"the crossing search of node {i} stalled at t = {float(t)!r} "
+        f"(guard gap {g:.3g}, slope {v:.3g}): a grazing contact."
+    )

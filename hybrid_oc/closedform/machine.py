@@ -40,13 +40,13 @@ import numpy as np
 
 from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.closedform.command import CommandExpansion
-from hybrid_oc.closedform.crossing import CrossingSearch, ExponentialPiece, LeaderRelativePiece
+from hybrid_oc.closedform.crossing import CrossingSearch, ExponentialPiece, LeaderRelativePiece, stalled_error
 from hybrid_oc.closedform.edges import EdgeFilterForms
 from hybrid_oc.closedform.history import AnchorLog
 from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.closedform.queue import KINK, EventQueue
 from hybrid_oc.discrete import apply_broadcasts_in_place
-from hybrid_oc.errors import ConfigError, SimulationError
+from hybrid_oc.errors import ConfigError
 from hybrid_oc.expoly import Basis, product_keys, reg_gamma
 from hybrid_oc.flow import edge_offsets
 
@@ -689,10 +689,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             ks, K = self._kview, self._k
             i, t = int(ks.isc[K.ERR_NODE]), float(ks.fsc[K.X_ERR_T])
             g, v = float(ks.fsc[K.X_ERR_G]), float(ks.fsc[K.X_ERR_V])
-            raise SimulationError(
-                f"the crossing search of node {i} stalled at t = {t!r} "
-                f"(guard gap {g:.3g}, slope {v:.3g}): a grazing contact."
-            )
+            raise stalled_error(i, t, g, v)
 
     def drain_logs(self) -> None:
         """Move the kernels' anchor-log records into the anchor logs: a buffer more than
