@@ -36,6 +36,7 @@ __all__ = [
     "ep_lag",
     "ep_roots",
     "ep_scale",
+    "int_power",
     "product_keys",
     "reg_gamma",
 ]
@@ -294,6 +295,25 @@ class Basis:
         """``max_{s in [s1, s2]} s^p e^{-lam s}`` per term (each term is unimodal)."""
         sp = np.where(self.pos, np.clip(self.peak, s1, s2), s2)
         return sp**self.pw * np.exp(-self.lam * sp)
+
+
+def int_power(s: float, p: float) -> float:
+    """``s ** p`` for an integral ``p >= 0`` in the scalar closed forms (node evaluation, the
+    crossing search's bounds): ``1``, ``s`` and the correctly rounded ``s * s`` for
+    ``p = 0, 1, 2``, the C library's ``pow`` above.
+
+    ``pow(s, 2.0)`` is not always ``s * s``: glibc's ``pow`` is accurate to about half an
+    ulp, not correctly rounded, and about 1 argument in 1,200 gets the other neighbour.
+    The compiled kernels must multiply (their compiler rewrites ``pow(s, 2.0)`` into
+    ``s * s``), so the Python loop multiplies too and both take the same steps.
+    """
+    if p == 0:
+        return 1.0
+    if p == 1:
+        return s
+    if p == 2:
+        return s * s
+    return s**p
 
 
 def reg_gamma(p: int, x: float, ex: float) -> float:

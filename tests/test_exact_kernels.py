@@ -346,3 +346,35 @@ def test_max_iterations_stops_a_search_on_both_paths():
         _assert_identical(compiled, python)
         assert len(compiled.events) < len(full.events)
     assert len(compiled.events) > 0
+
+
+def test_node_closed_forms_evaluate_as_the_python_loop_where_pow_is_not_a_product():
+    """``pow(s, 2.0)`` of the C library is not always the correctly rounded ``s * s``
+    (about 1 argument in 1,200 here). The kernels' compiler turns ``s ** 2`` into
+    ``s * s``, so the Python loop's ``s ** 2`` made the two loops' rates differ by an ulp
+    at such points, and in a run of 146,797 events one crossing search took one more
+    step. Both now multiply (:func:`hybrid_oc.expoly.int_power`); a leader's closed form
+    with ``s^2 e^(-4 s)`` command terms, evaluated at such points, agrees bit for bit."""
+    import math
+
+    net = Network(4, [(0, 1), (1, 2), (2, 3), (3, 0)], leaders=(0,))
+    aut = HybridAutomaton(net, FilteredSquareWave(period=0.3), PETC, 0.05)
+    x0 = np.array([0.1, -0.2, 0.3, 0.05])
+    machines = []
+    for compiled in (True, False):
+        m = ClosedFormMachine(aut, x0, 10.0, ExactOptions(compiled=compiled), predict=True)
+        m.recompute(np.arange(4), 0.0)
+        m.recompute(np.arange(4), 0.2)  # the command filter's s^2 terms are present now
+        machines.append(m)
+    mc, mp = machines
+    assert mc.compiled and not mp.compiled
+    assert any(p == 2 and lam > 0 and c != 0 for lam, p, c, _ in mp.terms[0][1])
+    s_all = np.random.default_rng(0).uniform(0.0, 1.0, 400_000).tolist()
+    points = [0.2 + s for s in s_all if math.pow((0.2 + s) - 0.2, 2.0) != ((0.2 + s) - 0.2) * ((0.2 + s) - 0.2)]
+    assert len(points) > 100
+    x, u = np.empty(1), np.empty(1)
+    for t in points:
+        mc._k.k_eval_nodes(mc.kstate, np.array([0]), t, x, u)
+        e, rate = mp.error_and_rate(0, t - 0.2)
+        assert u[0] == rate
+        assert x[0] == e + mp.xs_built[0]

@@ -46,6 +46,7 @@ import numpy as np
 
 from hybrid_oc.closedform.queue import CHECK, CROSS
 from hybrid_oc.errors import SimulationError
+from hybrid_oc.expoly import int_power
 
 #: Steps a crossing search may take past its budget while its time makes no progress in
 #: absolute terms (see :meth:`CrossingSearch._count_step`) before it counts as stalled.
@@ -58,9 +59,9 @@ __all__ = ["CrossingSearch", "ExponentialPiece", "LeaderRelativePiece", "derivat
 def _peak(p: int, lam: float, s1: float, s2: float) -> float:
     """``max s^p exp(-lam s)`` on ``[s1, s2]`` (unimodal: the peak ``p / lam`` clipped)."""
     if lam == 0.0:
-        return s2**p if p else 1.0
+        return int_power(s2, p)
     sp = min(max(p / lam, s1), s2)
-    return (sp**p if p else 1.0) * math.exp(-lam * sp)
+    return int_power(sp, p) * math.exp(-lam * sp)
 
 
 def derivative_bound(terms: list, s1: float, s2: float, order: int = 1) -> float:
@@ -80,7 +81,7 @@ def derivative_bound(terms: list, s1: float, s2: float, order: int = 1) -> float
         if order == 1:  # in the operation order of the compiled kernels' bound
             if lam == 0.0:
                 if p:
-                    b += abs(c) * p * s2 ** (p - 1)
+                    b += abs(c) * p * int_power(s2, p - 1)
                 continue
             m_p = _peak(p, lam, s1, s2)
             if p:
@@ -145,10 +146,10 @@ class LeaderRelativePiece:
         c = 0.0
         dc = 0.0
         for lam, p, cb in self.cterms:
-            sp = s**p if p else 1.0
+            sp = int_power(s, p)
             ex = math.exp(-lam * s) if lam else 1.0
             c += cb * sp * ex
-            dp = p * s ** (p - 1) if p else 0.0
+            dp = p * int_power(s, p - 1) if p else 0.0
             dc += cb * (dp - lam * sp) * ex
         w = self.p - self.q * c
         dw = -self.q * dc
@@ -163,7 +164,7 @@ class LeaderRelativePiece:
         L = self.sigma * q * b1
         c = 0.0
         for lam, p, cb in self.cterms:
-            c += cb * (s1**p if p else 1.0) * (math.exp(-lam * s1) if lam else 1.0)
+            c += cb * int_power(s1, p) * (math.exp(-lam * s1) if lam else 1.0)
         if abs(self.p - self.q * c) > q * b1 * (s2 - s1):
             _, dthr = self.value(s1)
             D = -dthr - self.sigma * q * derivative_bound(self.cterms, s1, s2, order=2) * (s2 - s1)

@@ -131,7 +131,6 @@ N_FPAR = 15
     I_VMATH,
     I_VEXP,
     I_VPOW,
-    I_POW12,
     I_VPOW1,
     I_NPOW,
     I_NEXP,
@@ -140,8 +139,8 @@ N_FPAR = 15
     I_MIN_PROJ,
     I_GEMV1,
     I_MAX_ITER,
-) = range(27)
-N_IPAR = 27
+) = range(26)
+N_IPAR = 26
 # float state
 X_T, X_EFFORT, X_EFFORT_C, X_ERR_T, X_ERR_G, X_ERR_V, X_CMD_T = range(7)
 N_FSC = 8
@@ -841,17 +840,16 @@ def kept(ks, i, b):
 
 
 @njit(cache=True, inline="always")
-def ipow(ks, x, p):
-    """``x ** p`` (Python's ``float ** int``, the C library's ``pow``) for an integral
-    ``p >= 0``; ``x`` and ``x * x`` for ``p = 1, 2`` where this machine's ``pow`` gives
-    exactly those (checked once, :func:`pow_probe`)."""
+def ipow(x, p):
+    """:func:`hybrid_oc.expoly.int_power`: ``x ** p`` for an integral ``p >= 0``, with ``x``
+    and the correctly rounded ``x * x`` for ``p = 1, 2`` (the compiler would rewrite a
+    literal ``pow(x, 2.0)`` into ``x * x`` anyway) and the C library's ``pow`` above."""
     if p == 0.0:
         return 1.0
-    if ks.ipar[I_POW12] != 0:
-        if p == 1.0:
-            return x
-        if p == 2.0:
-            return x * x
+    if p == 1.0:
+        return x
+    if p == 2.0:
+        return x * x
     return x**p
 
 
@@ -860,16 +858,6 @@ def vpow1_probe(x, fp):  # pragma: no cover - compiled
     """Whether numpy's vector ``pow(x, 1)`` gives ``x`` for every ``x``."""
     for i in range(x.size):
         if vcall2(fp, x[i], 1.0) != x[i]:
-            return False
-    return True
-
-
-@njit(cache=True)
-def pow_probe(x):  # pragma: no cover - compiled
-    """Whether ``pow(x, 1) == x`` and ``pow(x, 2) == x * x`` for every ``x``."""
-    for i in range(x.size):
-        v = x[i]
-        if v**1.0 != v or v**2.0 != v * v:
             return False
     return True
 
@@ -897,7 +885,7 @@ def node_eval(ks, i, s):  # pragma: no cover - compiled
         if p != 0.0:
             ip = int(p)
             if ks.w_spok[ip] != stamp:
-                ks.w_spow[ip] = ipow(ks, s, p)
+                ks.w_spow[ip] = ipow(s, p)
                 ks.w_spok[ip] = stamp
             sp = ks.w_spow[ip]
         else:
@@ -938,13 +926,13 @@ def bound(ks, i, s1, s2):  # pragma: no cover - compiled
         c = ks.u_coef[i, q]
         if lam == 0.0:
             if p != 0.0:
-                b += abs(c) * p * ipow(ks, s2, p - 1.0)
+                b += abs(c) * p * ipow(s2, p - 1.0)
             continue
         sp = pymin(pymax(p / lam, s1), s2)
         if not (lam == e_lam and sp == e_pt):
             e_val = math.exp(-lam * sp)
             e_lam, e_pt = lam, sp
-        m_p = ipow(ks, sp, p) * e_val
+        m_p = ipow(sp, p) * e_val
         if p != 0.0:
             sq = pymin(pymax((p - 1.0) / lam, s1), s2)
             if lam == prev_lam and p - 1.0 == prev_p and sq == prev_pt:
@@ -953,7 +941,7 @@ def bound(ks, i, s1, s2):  # pragma: no cover - compiled
                 if not (lam == e_lam and sq == e_pt):
                     e_val = math.exp(-lam * sq)
                     e_lam, e_pt = lam, sq
-                m_q = ipow(ks, sq, p - 1.0) * e_val
+                m_q = ipow(sq, p - 1.0) * e_val
             b += abs(c) * (p * m_q + lam * m_p)
         else:
             b += abs(c) * lam * m_p

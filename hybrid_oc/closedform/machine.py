@@ -47,7 +47,7 @@ from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.closedform.queue import KINK, EventQueue
 from hybrid_oc.discrete import apply_broadcasts_in_place
 from hybrid_oc.errors import ConfigError
-from hybrid_oc.expoly import Basis, product_keys, reg_gamma
+from hybrid_oc.expoly import Basis, int_power, product_keys, reg_gamma
 from hybrid_oc.flow import edge_offsets
 
 __all__ = ["ClosedFormMachine"]
@@ -234,14 +234,14 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         x = e0
         u = 0.0
         for lam, p, c, fact in terms:
+            sp = int_power(s, p)
             if lam == 0.0:
-                sp = s**p if p else 1.0
                 u += c * sp
                 x += c * sp * s / (p + 1)
             else:
                 xx = lam * s
                 ex = math.exp(-xx)
-                u += c * (s**p if p else 1.0) * ex
+                u += c * sp * ex
                 x += c * fact * reg_gamma(p, xx, ex)
         return x, u
 
@@ -536,7 +536,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         nb = self.u_basis.nb
         wb_ = self.weight_basis
         probe = _machine_orders(K, cf, imap, wb_, pm, prod_u, nb)
-        use_fma, vmath, fe, fp, prod_seq, pow12, vpow1, gemv1, exact = probe
+        use_fma, vmath, fe, fp, prod_seq, vpow1, gemv1, exact = probe
         if not exact:
             self.stats["bit_identical"] = 0  # the kernels agree with numpy to rounding only
         # command table: the filter deviations at the start of every half period
@@ -595,7 +595,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         ipar[K.I_PROD_SEQ] = prod_seq
         ipar[K.I_NSW] = len(cep.switches)
         ipar[K.I_VMATH], ipar[K.I_VEXP], ipar[K.I_VPOW] = vmath, fe, fp
-        ipar[K.I_POW12], ipar[K.I_VPOW1], ipar[K.I_GEMV1] = pow12, vpow1, gemv1
+        ipar[K.I_VPOW1], ipar[K.I_GEMV1] = vpow1, gemv1
         # lanes of the edge states' vector calls: pow for the powers other than 0 (and 1
         # where numpy's pow(s, 1) is s), exp once per distinct positive rate
         wlam, wpw = self.weight_basis.lam, self.weight_basis.pw
@@ -826,14 +826,15 @@ _ORDERS: dict = {}
 def _machine_orders(K: Any, cf: Any, imap: np.ndarray, wb: Basis, pm: np.ndarray, prod_u: np.ndarray, nb: int):
     """How numpy computes on this machine what the kernels must reproduce, found once per
     process and law: ``(fma coefficients, numpy vector math, exp address, pow address,
-    sequential leader products, pow(x, 1|2) exact, vector pow(x, 1) exact, all found)``.
+    sequential leader products, vector pow(x, 1) exact, all found)``.
 
     * batched filter coefficients (``inputs @ input_map``, BLAS): a fused multiply-add
       chain or plain sums (batches of one edge go through numpy itself);
     * the edge states' ``Basis.values``: numpy's own vector ``exp``/``pow`` or libm's;
     * a leader's ``kout @ product_map``: its rows summed in order, or numpy itself;
-    * whether the C library's ``pow(x, 1)``/``pow(x, 2)`` (and numpy's vector
-      ``pow(x, 1)``) are exactly ``x``/``x * x``, a shortcut the kernels then take.
+    * whether numpy's vector ``pow(x, 1)`` is exactly ``x``, a shortcut the kernels then
+      take. (The scalar closed forms need no probe: both loops take ``x`` and ``x * x``
+      for the powers 1 and 2, :func:`hybrid_oc.expoly.int_power`.)
     """
     key = (cf.input_map.tobytes(), tuple(wb.keys), pm.tobytes())
     if key in _ORDERS:
@@ -865,7 +866,6 @@ def _machine_orders(K: Any, cf: Any, imap: np.ndarray, wb: Basis, pm: np.ndarray
         if not np.array_equal(K.product_probe(kout, prod_u, nb, True), (kout[None, :] @ pm)[0]):
             prod_seq = 0
     x_probe = np.concatenate([rng.uniform(0.0, 30.0, 20000), rng.exponential(0.01, 20000)])
-    pow12 = int(K.pow_probe(x_probe))
     vpow1 = int(bool(vmath) and K.vpow1_probe(x_probe[:4000], fp))
     # batches of one edge: numpy's single-row order (BLAS gemv), checked row by row
     E = 300
@@ -875,7 +875,7 @@ def _machine_orders(K: Any, cf: Any, imap: np.ndarray, wb: Basis, pm: np.ndarray
     imapT = np.array(imap.reshape(5, 3, 3 * nbw_).transpose(1, 2, 0), order="C")
     mine = K.single_row_probe(pin, pmodes, imapT)
     gemv1 = int(all(np.array_equal(mine[e], cf.coefficients(pin[e : e + 1], pmodes[e : e + 1]).reshape(-1)) for e in range(E)))
-    out = (use_fma, vmath, fe, fp, prod_seq, pow12, vpow1, gemv1, exact)
+    out = (use_fma, vmath, fe, fp, prod_seq, vpow1, gemv1, exact)
     _ORDERS[key] = out
     return out
 
