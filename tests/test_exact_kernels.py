@@ -165,6 +165,12 @@ CASES = {
         FilteredSquareWave(period=4.0),
         PETC,
     ),
+    # a scale-free tree: hubs whose leaves read their rows, overtaking searches memoised
+    "ba-tree-petc-max": lambda: (
+        Network(60, list(nx.barabasi_albert_graph(60, 1, seed=0).edges()), leaders=(0,)),
+        FilteredSquareWave(period=4.0),
+        PETC,
+    ),
     "tree-petc-mirror": lambda: (
         _tree(30, 3),
         FilteredSquareWave(period=4.0),
@@ -311,6 +317,18 @@ def test_benchmark_network_identical_slow():
     _assert_identical(compiled, python)
 
 
+@pytest.mark.slow
+def test_scale_free_tree_identical_slow():
+    """Barabasi-Albert tree, n = 2000 (hubs of degree ~100 with Remark 4 max leaves): 612
+    distinct overtaking searches, more than the memo's slots hold without collisions."""
+    net = Network(2000, list(nx.barabasi_albert_graph(2000, 1, seed=0).edges()), leaders=(0,))
+    aut = HybridAutomaton(net, FilteredSquareWave(period=4.0), PETC, 0.05)
+    x0 = np.random.default_rng(11).uniform(-1.0, 1.0, 2000)
+    compiled, python = _run_both(aut, x0, 1.0)
+    assert len(compiled.events) == 23121
+    _assert_identical(compiled, python)
+
+
 def test_search_parks_only_with_progress_in_absolute_time():
     """With a budget of one step a node 3.5e-18 short of delta, 0.019 s after its anchor,
     took monotone steps of 1.5e-18 s: below half an ulp of the absolute time, so its check
@@ -378,3 +396,16 @@ def test_node_closed_forms_evaluate_as_the_python_loop_where_pow_is_not_a_produc
         e, rate = mp.error_and_rate(0, t - 0.2)
         assert u[0] == rate
         assert x[0] == e + mp.xs_built[0]
+
+
+def test_make_state_sets_every_kernel_field_in_order():
+    """``make_state`` assigns the fields one by one; a field of KERNEL_FIELDS it missed
+    stays unset and the kernels read garbage (a segmentation fault, not an error)."""
+    import inspect
+    import re
+
+    src = inspect.getsource(K.make_state.py_func)
+    pairs = re.findall(r"^\s+st\.(\w+) = unowned\(arrays\[(\d+)\]\)", src, re.M)
+    names = [name for name, _ in K.KERNEL_FIELDS]
+    assert [name for name, _ in pairs] == names
+    assert [int(i) for _, i in pairs] == list(range(len(names)))

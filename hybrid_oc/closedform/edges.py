@@ -58,6 +58,9 @@ class EdgeFilterForms:
             peak = np.where(ab.pos, (ab.pw / np.where(ab.pos, ab.lam, 1.0)) ** ab.pw * np.exp(-ab.pw), 0.0)
         self.a_peak_pos = peak  # max_s b_q(s) of the decaying terms (0 for constants)
         self.a_const = (~ab.pos & (ab.pw == 0)).astype(float)  # selects the constant term
+        # first_overtake is a pure function of (d, s_hi), and a hub's candidates repeat the
+        # same coefficient differences: memoised (the compiled kink_time keeps its own memo)
+        self._overtakes: dict[tuple[bytes, float], float] = {}
 
     def _edge_modes(self, E: np.ndarray) -> np.ndarray:
         """The law's filter mode of edges ``E`` in the current discrete state."""
@@ -150,5 +153,12 @@ class EdgeFilterForms:
             neg = float(np.minimum(d * self.a_peak_pos, 0.0).sum())
             if c0 + neg > 0.0 or (neg == 0.0 and c0 >= 0.0):
                 continue
-            first = min(first, first_overtake(d, ab.lam, ab.pw, s_hi))
+            key = (d.tobytes(), s_hi)
+            rt = self._overtakes.get(key)
+            if rt is None:
+                rt = first_overtake(d, ab.lam, ab.pw, s_hi)
+                if len(self._overtakes) >= 65536:
+                    self._overtakes.clear()
+                self._overtakes[key] = rt
+            first = min(first, rt)
         return first

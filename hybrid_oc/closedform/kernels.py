@@ -311,7 +311,17 @@ KERNEL_FIELDS = (
     ("mx_kink", types.float64[::1]),
     # search steps of each node since its last re-anchoring (ExactOptions.max_iterations)
     ("search_steps", types.int64[::1]),
+    # memo of the Remark 4 overtaking search (a pure function of d and s_hi): the bits of
+    # each slot's key (d, s_hi), its result, whether it is filled; a scratch key
+    ("ot_keys", types.int64[:, ::1]),
+    ("ot_vals", types.float64[::1]),
+    ("ot_full", types.boolean[::1]),
+    ("w_okey", types.float64[::1]),
 )
+
+#: Slots of the overtaking-search memo (direct-mapped, a power of two; one slot where no
+#: edge reads a Remark 4 max).
+OT_SLOTS = 4096
 
 
 @structref.register
@@ -533,6 +543,10 @@ def make_state(arrays):  # pragma: no cover - compiled
     st.mx_pick = unowned(arrays[120])
     st.mx_kink = unowned(arrays[121])
     st.search_steps = unowned(arrays[122])
+    st.ot_keys = unowned(arrays[123])
+    st.ot_vals = unowned(arrays[124])
+    st.ot_full = unowned(arrays[125])
+    st.w_okey = unowned(arrays[126])
     return st
 
 
@@ -1480,8 +1494,33 @@ def kink_time(ks, chosen, row, s_hi):  # pragma: no cover - compiled
         neg = pairwise(neg_terms, 0, nbw)
         if c0 + neg > 0.0 or (neg == 0.0 and c0 >= 0.0):
             continue
-        with objmode(rt="float64"):
-            rt = first_overtake(d, wl, wp, s_hi)
+        # first_overtake is a pure function of (d, s_hi), and a hub's candidates repeat
+        # the same coefficient differences (edges in one mode re-anchored together): a
+        # memo keyed on the bits enters object mode once per distinct key
+        key = ks.w_okey
+        for q in range(nbw):
+            key[q] = d[q]
+        key[nbw] = s_hi
+        bits = key.view(np.int64)
+        h = np.uint64(14695981039346656037)
+        for q in range(nbw + 1):
+            h = (h ^ np.uint64(bits[q])) * np.uint64(1099511628211)
+        slot = int(h >> np.uint64(40)) & (ks.ot_vals.size - 1)
+        hit = ks.ot_full[slot]
+        if hit:
+            for q in range(nbw + 1):
+                if ks.ot_keys[slot, q] != bits[q]:
+                    hit = False
+                    break
+        if hit:
+            rt = ks.ot_vals[slot]
+        else:
+            with objmode(rt="float64"):
+                rt = first_overtake(d, wl, wp, s_hi)
+            for q in range(nbw + 1):
+                ks.ot_keys[slot, q] = bits[q]
+            ks.ot_vals[slot] = rt
+            ks.ot_full[slot] = True
         first = pymin(first, rt)
     return first
 

@@ -621,6 +621,8 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
 
         d = self.disc
         heap_buf = np.zeros((hcap, 3))
+        # the overtaking-search memo: only Remark 4 max edges search (one slot otherwise)
+        ot_slots = K.OT_SLOTS if bool((self.role == 2).any()) else 1
         fields = {
             "indptr": c(net.indptr, i64), "src": c(net.src, i64), "dst": c(net.dst, i64), "rev": c(net.rev, i64),
             "kf": c(net.k, f64), "is_leader": c(net.is_leader, bool),
@@ -669,6 +671,8 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "stats": np.zeros(len(K.STAT_KEYS), i64), "prof": np.zeros(K.N_PROF),
             "mx_mark": np.zeros(n, i64), "mx_pick": np.zeros(n, i64), "mx_kink": np.zeros(n),
             "search_steps": np.zeros(n, i64),
+            "ot_keys": np.zeros((ot_slots, nbw + 1), i64), "ot_vals": np.zeros(ot_slots),
+            "ot_full": np.zeros(ot_slots, bool), "w_okey": np.zeros(nbw + 1),
         }  # fmt: skip
         for name, arr in fields.items():
             if not (isinstance(arr, np.ndarray) and arr.flags.writeable):
