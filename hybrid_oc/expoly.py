@@ -347,8 +347,10 @@ def ep_eval_groups(groups: list[tuple[float, np.ndarray]], s: float) -> float:
 
 
 def _trim(p: np.ndarray) -> np.ndarray:
-    p = np.trim_zeros(np.asarray(p, dtype=float), "b")
-    return p
+    """``p`` without its trailing zero coefficients (``np.trim_zeros(p, "b")``, faster)."""
+    p = np.asarray(p, dtype=float)
+    nz = np.flatnonzero(p)
+    return p[: nz[-1] + 1] if nz.size else p[:0]
 
 
 def ep_roots(groups: list[tuple[float, np.ndarray]], lo: float, hi: float) -> list[float]:
