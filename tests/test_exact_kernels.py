@@ -320,7 +320,7 @@ def test_benchmark_network_identical_slow():
 @pytest.mark.slow
 def test_scale_free_tree_identical_slow():
     """Barabasi-Albert tree, n = 2000 (hubs of degree ~100 with Remark 4 max leaves): 612
-    distinct overtaking searches, more than the memo's slots hold without collisions."""
+    distinct overtaking searches, some of them sharing a slot of the kernels' memo."""
     net = Network(2000, list(nx.barabasi_albert_graph(2000, 1, seed=0).edges()), leaders=(0,))
     aut = HybridAutomaton(net, FilteredSquareWave(period=4.0), PETC, 0.05)
     x0 = np.random.default_rng(11).uniform(-1.0, 1.0, 2000)
@@ -409,3 +409,36 @@ def test_make_state_sets_every_kernel_field_in_order():
     names = [name for name, _ in K.KERNEL_FIELDS]
     assert [name for name, _ in pairs] == names
     assert [int(i) for _, i in pairs] == list(range(len(names)))
+
+
+def test_overtake_memo_compares_whole_keys_and_evicts():
+    """The kernels' memo of the overtaking search (direct-mapped): a hit needs every word
+    of the key equal, a new key evicts the slot's old one, and keys that differ only in
+    signs or exponents spread over the slots (the slot bits see every key bit)."""
+    keys, vals, full = np.zeros((1, 3), np.int64), np.zeros(1), np.zeros(1, bool)
+    a = np.array([4.2, -2100.0, 0.1])
+    b = np.array([4.2, 2100.0, 0.1])  # only a sign differs
+    assert K.memo_probe(keys, vals, full, a, 1.0) == (0, False, 1.0)
+    assert K.memo_probe(keys, vals, full, a, 99.0) == (0, True, 1.0)
+    assert K.memo_probe(keys, vals, full, b, 2.0) == (0, False, 2.0)
+    assert K.memo_probe(keys, vals, full, a, 3.0) == (0, False, 3.0)  # a was evicted
+    keys, vals, full = np.zeros((K.OT_SLOTS, 5), np.int64), np.zeros(K.OT_SLOTS), np.zeros(K.OT_SLOTS, bool)
+    d = np.array([4.2, -4.2, -2100.0, -525000.0])
+    variants = [d, -d, 2 * d, d / 1024, np.nextafter(d, np.inf)]
+    slots = {K.memo_probe(keys, vals, full, np.append(v, h), 0.0)[0] for v in variants for h in (0.1, 0.4)}
+    assert len(slots) == 10
+
+
+def test_a_one_slot_overtake_memo_gives_the_same_events(monkeypatch):
+    """With one slot in the kernels' memo and one entry in the Python loop's, every new
+    difference evicts the last: ex1-petc-0.2-3 (14 kinks, 273 searches) is unchanged."""
+    from hybrid_oc.closedform import edges
+
+    sc = hybrid_oc.get_scenario("ex1-petc-0.2-3")
+    default = simulate_exact(sc.automaton(), sc.x0, 40.0)
+    assert default.stats["kinks"] > 0
+    monkeypatch.setattr(K, "OT_SLOTS", 1)
+    monkeypatch.setattr(edges, "OVERTAKE_MEMO_CAP", 1)
+    compiled, python = _run_both(sc.automaton(), sc.x0, 40.0)
+    _assert_identical(compiled, python)
+    np.testing.assert_array_equal(compiled.events.time, default.events.time)

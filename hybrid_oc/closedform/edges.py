@@ -16,9 +16,12 @@ import math
 import numpy as np
 
 from hybrid_oc.coupling import HELD
-from hybrid_oc.expoly import ep_roots
+from hybrid_oc.expoly import ep_roots, int_power
 
 __all__ = ["EdgeFilterForms", "first_overtake"]
+
+#: Entries of the Python loop's memo of :func:`first_overtake` before it is cleared.
+OVERTAKE_MEMO_CAP = 65536
 
 
 def first_overtake(d: np.ndarray, lam: np.ndarray, pw: np.ndarray, s_hi: float) -> float:
@@ -127,7 +130,7 @@ class EdgeFilterForms:
         for k in range(4):
             vals = der[best] @ v0
             top = vals.max()
-            best = best[vals >= top - 1e-12 * scale * lam_max**k]
+            best = best[vals >= top - 1e-12 * scale * int_power(lam_max, k)]
             if best.size == 1:
                 break
             der = der @ D.T
@@ -157,7 +160,7 @@ class EdgeFilterForms:
             rt = self._overtakes.get(key)
             if rt is None:
                 rt = first_overtake(d, ab.lam, ab.pw, s_hi)
-                if len(self._overtakes) >= 65536:
+                if len(self._overtakes) >= OVERTAKE_MEMO_CAP:
                     self._overtakes.clear()
                 self._overtakes[key] = rt
             first = min(first, rt)

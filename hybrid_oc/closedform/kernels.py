@@ -1441,7 +1441,7 @@ def pick_max(ks, row):  # pragma: no cover - compiled
             vals[r] = acc
             if acc > top:
                 top = acc
-        thr = top - 1e-12 * scale * lam_max ** float(k)
+        thr = top - 1e-12 * scale * ipow(lam_max, float(k))
         m = 0
         for r in range(nbest):
             if vals[r] >= thr:
@@ -1458,6 +1458,51 @@ def pick_max(ks, row):  # pragma: no cover - compiled
                 tmp[r, q] = acc
         der[:, :] = tmp
     return lo + best[0]
+
+
+@njit(cache=True, inline="always")
+def memo_find(keys, full, key):  # pragma: no cover - compiled
+    """``(slot, hit)`` of ``key`` (float64) in a direct-mapped memo: ``keys`` holds each
+    slot's key as int64 bits (a hit needs every word equal), ``full`` whether it is set;
+    the slot count is a power of two. Each word is folded in with murmur3's 64-bit
+    finaliser, so that every bit of the key (signs and exponents too) reaches the slot
+    bits."""
+    bits = key.view(np.int64)
+    h = np.uint64(14695981039346656037)
+    for q in range(bits.size):
+        h ^= np.uint64(bits[q])
+        h ^= h >> np.uint64(33)
+        h *= np.uint64(0xFF51AFD7ED558CCD)
+        h ^= h >> np.uint64(33)
+        h *= np.uint64(0xC4CEB9FE1A85EC53)
+        h ^= h >> np.uint64(33)
+    slot = int(h & np.uint64(full.size - 1))
+    if not full[slot]:
+        return slot, False
+    for q in range(bits.size):
+        if keys[slot, q] != bits[q]:
+            return slot, False
+    return slot, True
+
+
+@njit(cache=True, inline="always")
+def memo_store(keys, vals, full, slot, key, value):  # pragma: no cover - compiled
+    """Set ``slot`` of the memo of :func:`memo_find` to ``key -> value`` (evicting)."""
+    bits = key.view(np.int64)
+    for q in range(bits.size):
+        keys[slot, q] = bits[q]
+    vals[slot] = value
+    full[slot] = True
+
+
+@njit(cache=True)
+def memo_probe(keys, vals, full, key, value):  # pragma: no cover - compiled
+    """Look ``key`` up; on a miss store ``value``. Returns ``(slot, hit, value held)``
+    (tests of the memo on small tables)."""
+    slot, hit = memo_find(keys, full, key)
+    if not hit:
+        memo_store(keys, vals, full, slot, key, value)
+    return slot, hit, vals[slot]
 
 
 @njit(cache=True)
@@ -1501,26 +1546,13 @@ def kink_time(ks, chosen, row, s_hi):  # pragma: no cover - compiled
         for q in range(nbw):
             key[q] = d[q]
         key[nbw] = s_hi
-        bits = key.view(np.int64)
-        h = np.uint64(14695981039346656037)
-        for q in range(nbw + 1):
-            h = (h ^ np.uint64(bits[q])) * np.uint64(1099511628211)
-        slot = int(h >> np.uint64(40)) & (ks.ot_vals.size - 1)
-        hit = ks.ot_full[slot]
-        if hit:
-            for q in range(nbw + 1):
-                if ks.ot_keys[slot, q] != bits[q]:
-                    hit = False
-                    break
+        slot, hit = memo_find(ks.ot_keys, ks.ot_full, key)
         if hit:
             rt = ks.ot_vals[slot]
         else:
             with objmode(rt="float64"):
                 rt = first_overtake(d, wl, wp, s_hi)
-            for q in range(nbw + 1):
-                ks.ot_keys[slot, q] = bits[q]
-            ks.ot_vals[slot] = rt
-            ks.ot_full[slot] = True
+            memo_store(ks.ot_keys, ks.ot_vals, ks.ot_full, slot, key, rt)
         first = pymin(first, rt)
     return first
 
