@@ -56,7 +56,7 @@ from hybrid_oc.closedform.kernels_status import (
     RUN_ZENO,
 )
 from hybrid_oc.discrete_kernels import SMALL_SET, broadcast_rows, set_add, set_has, update_rows
-from hybrid_oc.expoly import Basis
+from hybrid_oc.expoly import Basis, int_power
 
 __all__ = [
     "KERNEL_FIELDS",
@@ -853,18 +853,9 @@ def kept(ks, i, b):
     return (abs(v) * ks.term_cap[b] > ks.fpar[F_TERM_TOL]) or (v != 0 and not ks.upos[b])
 
 
-@njit(cache=True, inline="always")
-def ipow(x, p):
-    """:func:`hybrid_oc.expoly.int_power`: ``x ** p`` for an integral ``p >= 0``, with ``x``
-    and the correctly rounded ``x * x`` for ``p = 1, 2`` (the compiler would rewrite a
-    literal ``pow(x, 2.0)`` into ``x * x`` anyway) and the C library's ``pow`` above."""
-    if p == 0.0:
-        return 1.0
-    if p == 1.0:
-        return x
-    if p == 2.0:
-        return x * x
-    return x**p
+#: :func:`hybrid_oc.expoly.int_power` compiled (the one implementation): ``x ** p`` for
+#: an integral ``p >= 0``, ``x`` and the correctly rounded ``x * x`` for ``p = 1, 2``.
+ipow = njit(cache=True, inline="always")(int_power)
 
 
 @njit(cache=True)
