@@ -579,25 +579,6 @@ def cycles(typingctx):
 
 
 @intrinsic
-def prefetch(typingctx, arr, i):
-    """Hint the cache to fetch ``arr[i, 0]`` (``llvm.prefetch``; no effect on results)."""
-    sig = types.void(arr, i)
-
-    def codegen(context, builder, signature, args):
-        aty = signature.args[0]
-        a = context.make_array(aty)(context, builder, value=args[0])
-        idx = [args[1]] + [ir.Constant(ir.IntType(64), 0)] * (aty.ndim - 1)
-        ptr = cgutils.get_item_pointer(context, builder, aty, a, idx, wraparound=False)
-        i8p = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fn = builder.module.declare_intrinsic("llvm.prefetch", [i8p], ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]))
-        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
 def vcall1(typingctx, fptr, x):
     """Lane 0 of ``f(<x, 0, ..., 0>)`` for the 8-lane double function at address ``fptr``."""
     sig = types.float64(types.int64, types.float64)
