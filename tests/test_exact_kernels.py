@@ -19,6 +19,8 @@ import itertools
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import hybrid_oc
 from hybrid_oc.automaton import HybridAutomaton
@@ -442,3 +444,50 @@ def test_a_one_slot_overtake_memo_gives_the_same_events(monkeypatch):
     compiled, python = _run_both(sc.automaton(), sc.x0, 40.0)
     _assert_identical(compiled, python)
     np.testing.assert_array_equal(compiled.events.time, default.events.time)
+
+
+# --------------------------------------------------------------------------- random networks
+def _random_network(kind, n, seed, n_leaders):
+    if kind == "ws":
+        g = nx.connected_watts_strogatz_graph(n, 4, 0.3, seed=seed)
+    elif kind == "tree":
+        g = nx.random_labeled_tree(n, seed=seed)
+    elif kind == "ba":
+        g = nx.barabasi_albert_graph(n, 1, seed=seed)
+    else:  # star
+        g = nx.star_graph(n - 1)
+    leaders = tuple(np.random.default_rng(seed).choice(n, n_leaders, replace=False).tolist())
+    return Network(n, list(g.edges()), leaders=tuple(sorted(leaders)))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    kind=st.sampled_from(["ws", "tree", "ba", "star"]),
+    n=st.integers(5, 24),
+    seed=st.integers(0, 10_000),
+    n_leaders=st.integers(1, 3),
+    law=st.sampled_from(["petc", "petc-mirror", "petc-distinct", "petc-close", "petc-no-exclusion", "setc"]),
+    a_max=st.sampled_from([3.0, 6.0, 18.0]),
+    delta=st.sampled_from([0.02, 0.05, 0.1]),
+    lattice=st.booleans(),
+)
+def test_compiled_equals_python_on_random_networks(kind, n, seed, n_leaders, law, a_max, delta, lattice):
+    """Property: on any small network (Watts-Strogatz, trees, scale-free trees, stars;
+    Remark 4 max or mirror leaves; one to three leaders), any law of the kernels (equal,
+    distinct and close filter rates, no exclusion, static) and x0 on or off the delta
+    lattice, the compiled loop's run equals the Python loop's bit for bit."""
+    laws = {
+        "petc": OrchestratedCoupling(a_min=0.3, a_max=a_max, eps=1.6 * delta),
+        "petc-mirror": OrchestratedCoupling(a_min=0.3, a_max=a_max, eps=1.6 * delta, remark4="mirror"),
+        "petc-distinct": OrchestratedCoupling(a_min=0.3, a_max=a_max, eps=1.6 * delta, zeta1=400.0, zeta2=500.0, psi=300.0),
+        "petc-close": OrchestratedCoupling(a_min=0.3, a_max=a_max, eps=1.6 * delta, zeta1=500.0, zeta2=501.0, psi=499.0),
+        "petc-no-exclusion": OrchestratedCoupling(a_min=0.3, a_max=a_max, eps=1.6 * delta, exclusion=False),
+        "setc": StaticCoupling(a_max / 3.0),
+    }
+    net = _random_network(kind, n, seed, min(n_leaders, n))
+    aut = HybridAutomaton(net, FilteredSquareWave(period=1.0), laws[law], delta)
+    x0 = np.random.default_rng(seed).uniform(-0.5, 0.5, n)
+    if lattice:
+        x0 = np.round(x0 / delta) * delta
+    compiled, python = _run_both(aut, x0, 1.2)
+    _assert_identical(compiled, python)
