@@ -263,6 +263,7 @@ class FilteredSquareWave(Command):
     tau: float = 0.25
     amplitude: float = 1.0
     kind: str = field(default="filtered_square_wave", init=False, repr=False)
+    # [filter states at the start of half periods 0, 1, ... (rows; grown by doubling), rows filled]
     _table: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -274,7 +275,7 @@ class FilteredSquareWave(Command):
                 f"`tau` must be at least period * 1e-12 (got tau={self.tau!r}, period={self.period!r})."
             )
         # Filter states at the start of half period 0: at rest at +amplitude.
-        self._table.append(np.full(3, self.amplitude))
+        self._table[:] = [np.full((64, 3), float(self.amplitude)), 1]
 
     @property
     def half(self) -> float:
@@ -288,18 +289,23 @@ class FilteredSquareWave(Command):
         """Filter states ``y(t_k)`` at the start of half periods ``k`` (shape (..., 3))."""
         k = np.asarray(k, dtype=np.int64)
         kmax = int(k.max()) if k.size else 0
-        table = self._table
-        r = self.half / self.tau
-        e = math.exp(-r)
-        while len(table) <= kmax:
-            kk = len(table) - 1
-            s = float(self.level(kk))
-            z = table[kk] - s
-            z1 = z[0] * e
-            z2 = (z[1] + z[0] * r) * e
-            z3 = (z[2] + z[1] * r + z[0] * r * r / 2) * e
-            table.append(np.array([z1, z2, z3]) + s)
-        return np.asarray(table)[k]
+        table, filled = self._table
+        if kmax >= filled:  # extend the recursion (amortised O(1) per half period)
+            if kmax >= table.shape[0]:
+                grown = np.empty((max(2 * table.shape[0], kmax + 1), 3))
+                grown[:filled] = table[:filled]
+                table = grown
+            r = self.half / self.tau
+            e = math.exp(-r)
+            for kk in range(filled - 1, kmax):
+                s = self.amplitude if kk % 2 == 0 else -self.amplitude  # level(kk)
+                z = table[kk] - s
+                z1 = z[0] * e
+                z2 = (z[1] + z[0] * r) * e
+                z3 = (z[2] + z[1] * r + z[0] * r * r / 2) * e
+                table[kk + 1] = np.array([z1, z2, z3]) + s
+            self._table[:] = [table, kmax + 1]
+        return table[k]
 
     def _local(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
@@ -343,15 +349,19 @@ class FilteredSquareWave(Command):
         ``c(t) = s + (z[2] + z[1] r + z[0] r^2 / 2) e^{-r}`` with ``r = (t - t0)/tau``,
         where ``z`` are the filter deviations at ``t0`` and ``t_end`` the next switch.
         """
-        s, z, r, e = self._local(np.array([t0]))
-        z0 = z[0]
-        rr = r[0]
-        ee = e[0]
-        z1 = z0[0] * ee
-        z2 = (z0[1] + z0[0] * rr) * ee
-        z3 = (z0[2] + z0[1] * rr + z0[0] * rr * rr / 2) * ee
-        k = half_period_index(float(t0), self.half)
-        return float(s[0]), np.array([z1, z2, z3]), self.tau, (k + 1) * self.half
+        s, z, t_end = self.local_expansions(np.array([t0]))
+        return float(s[0]), z[0], self.tau, float(t_end[0])
+
+    def local_expansions(self, t0: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`local_expansion` at every time of the 1-D array ``t0``: ``(s, z, t_end)``
+        with ``z`` of shape ``(len(t0), 3)`` (the same operations, element by element)."""
+        t0 = np.asarray(t0, dtype=float)
+        s, z, r, e = self._local(t0)
+        z1 = z[:, 0] * e
+        z2 = (z[:, 1] + z[:, 0] * r) * e
+        z3 = (z[:, 2] + z[:, 1] * r + z[:, 0] * r * r / 2) * e
+        k = half_period_index(t0, self.half)
+        return s.astype(float), np.stack([z1, z2, z3], axis=1), (k + 1) * self.half
 
     def expansion(
         self, t0: Any, *, num: Callable[[Any], Any] = float, exp: Callable[[Any], Any] = math.exp

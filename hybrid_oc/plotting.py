@@ -28,6 +28,9 @@ __all__ = ["MAX_LINES", "node_label", "plot_arc"]
 
 #: Largest network drawn with one line and legend entry per node.
 MAX_LINES = 8
+#: Beyond this many events the events panel is an event density map, not one tick per
+#: event (whatever the network's size).
+MAX_EVENT_TICKS = 20_000
 _QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
@@ -216,7 +219,7 @@ def plot_arc(
     sel = ev.time <= T
     ev_t, ev_n = ev.time[sel], ev.node[sel]
     counts = np.bincount(ev_n, minlength=n)
-    if many:
+    if many or ev_t.size > MAX_EVENT_TICKS:  # one tick per event would be a solid bar
         groups = min(n, 200)
         bins_t = int(min(400, max(20, t.size // 4)))
         edges_t = np.linspace(0.0, T if T > 0 else 1.0, bins_t + 1)

@@ -65,6 +65,8 @@ class CommandExpansion:
         """``(int_0^t c, int_0^t c^2)`` at times ``t`` in closed form."""
         t = np.asarray(t, dtype=float)
         starts = np.array([0.0, *self.switches])
+        if t.size:  # only the half periods up to the last time asked for
+            starts = starts[: max(1, int(np.searchsorted(starts, float(t.max()), side="right")))]
         nodes_ = np.append(starts, np.inf)
         b = self.basis
         sq_keys, sq_map = product_keys(b.keys, b.keys)

@@ -553,9 +553,9 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             half, tau, mu, level = float(cmd.half), float(cmd.tau), float(cep.mu), 0.0
             kmax = int(math.floor(self.horizon / half)) + 2
             cmd_tab = np.zeros((kmax + 1, 4))
-            for k in range(kmax + 1):
-                s_k, z_k, _tau, _ = cmd.local_expansion(k * cmd.half)
-                cmd_tab[k] = (s_k, z_k[0], z_k[1], z_k[2])
+            s_k, z_k, _ = cmd.local_expansions(np.arange(kmax + 1) * cmd.half)
+            cmd_tab[:, 0] = s_k
+            cmd_tab[:, 1:] = z_k
             bi = cep.basis.index
             cmd_idx = np.array([bi[(0.0, 0)], bi[(mu, 0)], bi[(mu, 1)], bi[(mu, 2)]], dtype=np.int64)
         eb = self.effort_basis
