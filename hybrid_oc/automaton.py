@@ -23,7 +23,6 @@ The model, term by term, is in docs/model.md.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,8 +38,9 @@ from hybrid_oc.discrete import (
     apply_broadcasts_in_place,
     initial_discrete_state,
 )
-from hybrid_oc.errors import ConfigError
+from hybrid_oc.errors import ConfigError, real_number
 from hybrid_oc.flow import FlowSegment
+from hybrid_oc.limits import MAX_STATE
 from hybrid_oc.network import Network
 from hybrid_oc.trigger import ConstantThreshold, TriggerRule, trigger_from_dict
 
@@ -76,14 +76,14 @@ class HybridAutomaton:
     roles: EdgeRoles = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.delta, bool):
-            raise ConfigError(f"`delta` must be a real number (got {self.delta!r}).")
-        try:
-            d = float(self.delta)
-        except (TypeError, ValueError):
-            raise ConfigError(f"`delta` must be a real number (got {self.delta!r}).") from None
-        if not (math.isfinite(d) and d > 0):
-            raise ConfigError(f"`delta` must be > 0 and finite (got {self.delta!r}).")
+        if not isinstance(self.network, Network):
+            raise ConfigError(f"`network` must be a Network (got {type(self.network).__name__}).")
+        if not isinstance(self.command, Command):
+            raise ConfigError(
+                f"`command` must be a Command (got {type(self.command).__name__}); wrap a function of t "
+                "in hybrid_oc.command.CallableCommand."
+            )
+        d = real_number("delta", self.delta, positive=True)
         if not isinstance(self.law, CouplingLaw):
             raise ConfigError(f"`law` must be a CouplingLaw (got {type(self.law).__name__}).")
         object.__setattr__(self, "delta", d)
@@ -135,12 +135,18 @@ class HybridAutomaton:
     def initial_state(self, x0: Any, *, rtol: float = THRESHOLD_RTOL) -> tuple[np.ndarray, DiscreteState]:
         """``(y0, discrete0)``: ``a = theta = a0``, ``gamma = gamma(0)``, ``xs = x0`` (``rtol``:
         the threshold tests' tolerance, :func:`hybrid_oc.discrete.tie_rtol`)."""
-        x0 = np.asarray(x0, dtype=float)
+        raw = np.asarray(x0)
+        if raw.dtype.kind not in "biuf" or raw.dtype.kind == "b":
+            raise ConfigError(f"`x0` must be a vector of {self.n} real numbers (got {x0!r:.200}).")
+        x0 = raw.astype(float)
         if x0.shape != (self.n,):
             raise ConfigError(f"`x0` must have shape ({self.n},) (got shape {x0.shape}).")
         if not np.all(np.isfinite(x0)):
             bad = int(np.flatnonzero(~np.isfinite(x0))[0])
-            raise ConfigError(f"`x0` must be finite (got x0[{bad}] = {x0[bad]!r}).")
+            raise ConfigError(f"`x0` must be finite (got x0[{bad}] = {float(x0[bad])!r}).")
+        if np.any(np.abs(x0) > MAX_STATE):
+            bad = int(np.flatnonzero(np.abs(x0) > MAX_STATE)[0])
+            raise ConfigError(f"`x0` must satisfy |x0_i| <= {MAX_STATE:g} (got x0[{bad}] = {float(x0[bad])!r}).")
         y0 = np.empty(self.size)
         x, a, th, ga = self.split(y0)
         x[:] = x0

@@ -19,7 +19,10 @@ code   meaning
 4      the run reached the horizon but its metrics, arc file or figure could not be
        produced (``result.json`` is written and its ``notes`` say what is missing)
 5      another sweep holds the lock on the same output CSV
-130    interrupted (Ctrl-C); ``run`` still writes ``result.json``
+130    interrupted by Ctrl-C (SIGINT); 143: by SIGTERM. ``run`` and ``verify`` stop the
+       simulation at its next event and keep the arc so far (``result.json``, ``arc.npz``,
+       termination ``interrupted``); a second signal aborts at once (``result.json`` then
+       says so, without an arc)
 =====  =====================================================================================
 
 Node numbering: figures and printed tables label nodes ``N1..Nn`` (1-based, as in the
@@ -36,6 +39,7 @@ import json
 import math
 import os
 import platform
+import signal
 import sys
 import time
 from pathlib import Path
@@ -64,7 +68,7 @@ EXIT_CODES = {
     "sweep rows failed or stopped early",
     EXIT_POSTPROCESS: "run complete but metrics, arc file or figure missing (see notes in result.json)",
     EXIT_BUSY: "another sweep holds the lock on the output",
-    EXIT_INTERRUPTED: "interrupted",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C; 143 for SIGTERM)",
 }
 
 _EPILOG = """\
@@ -76,12 +80,14 @@ exit codes:
        hypothesis fails; sweep: rows failed or stopped early
   4    run complete but metrics, arc file or figure missing (notes in result.json)
   5    another sweep holds the lock on the output CSV
-  130  interrupted
+  130  interrupted (Ctrl-C; 143: SIGTERM): the run stops at its next event and keeps
+       the arc so far; a second signal aborts at once
 
 node numbering: figures and printed tables label nodes N1..Nn (1-based, as in the
 paper); arrays, result.json, arc.npz and CSV files use 0-based indices (node 0 is N1).
 termination causes are spelled in lower case everywhere (t_reached_end, event_budget_exhausted,
-zeno_suspected, state_not_finite, solver_failed, wall_time_exceeded).
+zeno_suspected, state_not_finite, solver_failed, wall_time_exceeded, interrupted; and in
+result.json without an arc: bad_input, error).
 """
 
 _FROM_SCENARIO = "(default: the scenario's)"
@@ -201,15 +207,19 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
     _opt(t, "--beta", type=_positive, help="dynamic rule: beta > 0 (default: 1)")
     _opt(t, "--delta-eta", dest="delta_eta", type=_nonneg, help="dynamic rule: delta_eta in [0, 1] (default: 1)")
     _opt(t, "--eta0", type=_nonneg, help="dynamic rule: eta(0) >= 0 (default: 0.001)")
+    from hybrid_oc.engines.continuous import ContinuousOptions
+
+    co = ContinuousOptions()  # the defaults in force (a scenario file may set its own)
     e = p.add_argument_group("engine options")
-    _opt(e, "--rtol", type=_positive, help="continuous engine rtol, >= 2.2e-14 (default: 1e-10)")
-    _opt(e, "--atol", type=_positive, help="continuous engine atol (default: 1e-12)")
+    _opt(e, "--rtol", type=_positive, help=f"continuous engine rtol, >= 2.2e-14 (default: {co.rtol:g})")
+    _opt(e, "--atol", type=_positive, help=f"continuous engine atol (default: {co.atol:g})")
     _opt(
-        e, "--method", choices=["DOP853", "RK45", "RK23"], help="continuous engine stepper (default: DOP853)"
+        e, "--method", choices=["DOP853", "RK45", "RK23"], help=f"continuous engine stepper (default: {co.method})"
     )
     _opt(e,
         "--max-step", dest="max_step", type=_positive,
-        help="continuous engine max step [s] (default: 3/max(zeta) for PETC, none for SETC)",
+        help="continuous engine max step [s] (default: none; the weights are in closed form, "
+        "so the stepper's own error control sets the step)",
     )  # fmt: skip
     _opt(e,
         "--Ts", type=_positive,
@@ -228,7 +238,8 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
         "--max-wall",
         dest="max_wall",
         type=_positive,
-        help="wall-time limit [s]: stop with wall_time_exceeded after this long (default: no limit)",
+        help="wall-time limit [s]: stop with wall_time_exceeded after this long; the arc so far "
+        "is kept and written (default: no limit)",
     )
     o = p.add_argument_group("output")
     _opt(o,
@@ -292,7 +303,8 @@ def _build_parser() -> argparse.ArgumentParser:
         help="seconds to wait for the Dask scheduler",
     )  # fmt: skip
     _opt(sw, "--workers", type=_count(1), help="local process-pool size, >= 1 (default: all cores)")
-    _opt(sw, "--save-arcs", dest="save_arcs", action="store_true", help="also write each run's arc.npz")
+    _opt(sw, "--save-arcs", dest="save_arcs", action="store_true", help="also write each run's arc.npz (into <csv stem>_arcs/; rows done before without their "
+         "arc file are run again)")
     _opt(sw,
         "--trust-extras", dest="trust_extras", action="store_true",
         help="allow the spec's `extras` (\"module:function\" hooks): they import and run that "
@@ -306,16 +318,60 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# --------------------------------------------------------------------------- progress
-class _WallTimeExceeded(Exception):
-    """Raised from the progress callback when ``--max-wall`` passes (engines without ``max_wall``)."""
+# --------------------------------------------------------------------------- signals
+class _Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM that aborts at once (exit code 128 + signal number)."""
 
-    def __init__(self, t: float, events: int, limit: float) -> None:
-        super().__init__(
-            f"The wall-time limit max_wall={limit:g} s was reached at t = {t!r} ({events} events). "
-            "Increase `--max-wall`, or shorten the horizon."
-        )
-        self.t, self.events = t, events
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _exit_code_of(exc: BaseException | int | None) -> int:
+    signum = exc.signum if isinstance(exc, _Interrupted) else exc
+    return 128 + signum if isinstance(signum, int) else EXIT_INTERRUPTED
+
+
+class _SignalStop:
+    """SIGINT/SIGTERM for ``run`` and ``verify``: during a simulation the first one asks
+    the engine to stop at its next progress report, keeping the arc so far (the progress
+    callback raises :class:`~hybrid_oc.engines._budget.StopRun`); a second one, or one
+    outside a simulation, aborts at once (:class:`_Interrupted`)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.deferring = False
+        self.saved: dict[int, Any] = {}
+
+    def __enter__(self) -> _SignalStop:
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.saved[sig] = signal.signal(sig, self._handle)
+        except ValueError:  # not the main thread (an embedding application): leave them alone
+            self.saved.clear()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, old in self.saved.items():
+            signal.signal(sig, old)
+        self.saved.clear()
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.deferring and self.signum is None:
+            self.signum = signum
+            sys.stderr.write(
+                f"\nhybrid-oc: {signal.Signals(signum).name}: stopping at the next event, the arc so far "
+                "is kept (send it again to abort at once)\n"
+            )
+            sys.stderr.flush()
+            return
+        raise _Interrupted(signum)
+
+
+_SIGNALS = _SignalStop()
+
+
+# --------------------------------------------------------------------------- progress
 
 
 class _Progress:
@@ -336,10 +392,14 @@ class _Progress:
         self.t = 0.0
         self.events = 0
         self.log = None
-        if log is not None:
+        self.log_path = log  # opened at the first report: a run refused at set-up writes nothing
+
+    def _open_log(self) -> None:
+        path, self.log_path = self.log_path, None
+        if path is not None:
             try:
-                self.log = log.open("a", buffering=1)
-                self.log.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%S')} start, horizon {horizon:g} s\n")
+                self.log = path.open("w", buffering=1)
+                self.log.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%S')} start, horizon {self.horizon:g} s\n")
             except OSError:
                 self.log = None
 
@@ -355,11 +415,31 @@ class _Progress:
             eta_s = f"{eta:.0f} s"
         return f"t = {self.t:.6g} / {self.horizon:g} s  events {self.events}  wall {el:.1f} s  eta {eta_s}"
 
+    @property
+    def started(self) -> bool:
+        """Whether the engine has reported progress (it is past its set-up)."""
+        return self.log_path is None
+
     def __call__(self, t: float, events: int) -> None:
+        from hybrid_oc.engines._budget import StopRun
+        from hybrid_oc.result import TerminationCause
+
         self.t, self.events = float(t), int(events)
+        if self.log_path is not None:
+            self._open_log()
         now = time.perf_counter()
+        if _SIGNALS.signum is not None:
+            name = signal.Signals(_SIGNALS.signum).name
+            raise StopRun(
+                TerminationCause.INTERRUPTED,
+                f"Interrupted by {name} at t = {self.t!r} ({self.events} events); the arc up to t is kept.",
+            )
         if self.max_wall is not None and now - self.t0 > self.max_wall:
-            raise _WallTimeExceeded(self.t, self.events, self.max_wall)
+            raise StopRun(
+                TerminationCause.WALL_TIME_EXCEEDED,
+                f"The wall-time limit max_wall={self.max_wall:g} s was reached at t = {self.t!r} "
+                f"({self.events} events). Increase `--max-wall`, or shorten the horizon.",
+            )
         if self.log is not None and now - self.last_log >= 2.0:
             self.last_log = now
             self.log.write(self.line() + "\n")
@@ -372,6 +452,8 @@ class _Progress:
             sys.stderr.flush()
 
     def close(self, final: str = "") -> None:
+        if self.log_path is not None and final and not final.startswith("bad_input"):
+            self._open_log()  # a run that failed before its first report still logs its end
         if self.tty:
             sys.stderr.write("\r" + " " * 80 + "\r")
             sys.stderr.flush()
@@ -461,25 +543,31 @@ def _metrics_Ts(args: argparse.Namespace, sc: Any) -> float:
 
 
 def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None):
-    """``(arc or None, wall, failure)``; ``failure = (cause, message, exit code)`` when no arc."""
+    """``(arc or None, wall, failure)``; ``failure = (cause, message, exit code)`` when no arc.
+
+    A first SIGINT/SIGTERM ends the run at its next event with the arc so far
+    (:class:`_SignalStop`); bad input found while the engine sets up (before its first
+    progress report) is raised: nothing is written.
+    """
     from hybrid_oc.simulate import simulate
 
     prog = _Progress(sc.horizon, stderr=not args.quiet, log=out / "progress.log", max_wall=watch)
     t0 = time.perf_counter()
     final = ""
+    _SIGNALS.signum = None
+    _SIGNALS.deferring = True
     try:
         arc = simulate(sc, progress=prog)
         final = f"{arc.termination.value}: {arc.message}"
         return arc, time.perf_counter() - t0, None
-    except _WallTimeExceeded as exc:
-        final = f"wall_time_exceeded: {exc}"
-        return None, time.perf_counter() - t0, ("wall_time_exceeded", str(exc), EXIT_INCOMPLETE)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         final = "interrupted"
-        msg = f"Interrupted at t = {prog.t!r} ({prog.events} events)."
-        return None, time.perf_counter() - t0, ("interrupted", msg, EXIT_INTERRUPTED)
+        msg = f"Interrupted at t = {prog.t!r} ({prog.events} events), aborted at once: no arc."
+        return None, time.perf_counter() - t0, ("interrupted", msg, _exit_code_of(exc))
     except ConfigError as exc:
         final = f"bad_input: {exc}"
+        if not prog.started:
+            raise
         return None, time.perf_counter() - t0, ("bad_input", str(exc), EXIT_BAD_INPUT)
     except Exception as exc:  # an engine bug: still a result.json that says so
         final = f"error: {exc}"
@@ -487,7 +575,30 @@ def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None)
         msg = f"{type(exc).__name__}: {exc}"
         return None, time.perf_counter() - t0, ("error", msg, EXIT_INTERNAL)
     finally:
+        _SIGNALS.deferring = False
         prog.close(final)
+
+
+def _run_exit_code(arc: Any) -> int:
+    """``run``'s exit code for an arc: 0 at the horizon, 128 + signal if interrupted, else 3."""
+    from hybrid_oc.result import TerminationCause
+
+    if arc.success:
+        return EXIT_OK
+    if arc.termination is TerminationCause.INTERRUPTED:
+        return _exit_code_of(_SIGNALS.signum)
+    return EXIT_INCOMPLETE
+
+
+def _clear_outputs(out: Path, names: tuple[str, ...]) -> None:
+    """Remove the previous run's output files (a new result.json must not sit beside them)."""
+    for name in names:
+        try:
+            (out / name).unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise ConfigError(f"`--out`: cannot replace {str(out / name)!r} ({exc}).") from None
 
 
 def result_document(sc: Any, arc: Any, metrics: Any, wall: float) -> dict[str, Any]:
@@ -544,11 +655,32 @@ def _finite_json(obj: Any) -> Any:
     return obj
 
 
-def _write_json(path: Path, doc: dict[str, Any]) -> None:
-    """Strict JSON (non-finite numbers as null), written atomically."""
+_EVENTS_SLOT = "\x00events\x00"
+
+
+def _write_json(path: Path, doc: dict[str, Any], events_text: str | None = None) -> str | None:
+    """Strict JSON (non-finite numbers as null), written atomically; returns the encoded
+    event list, which a rewrite of the same document may pass back as ``events_text``.
+
+    The event list is encoded by json's C encoder, one event per line (its indenting
+    encoder is pure Python: minutes for 10^6 events).
+    """
+    body = dict(doc)
+    events = body.get("events")
+    if events:
+        body["events"] = _EVENTS_SLOT
+    text = json.dumps(_finite_json(body), indent=1, default=_json_default, allow_nan=False)
+    if events:
+        if events_text is None:
+            rows = json.dumps(events, allow_nan=True)  # plain dicts of numbers (result_document)
+            for token in ("-Infinity", "Infinity", "NaN"):  # only numbers can hold them here
+                rows = rows.replace(token, "null")
+            events_text = "[\n  " + rows[1:-1].replace("}, {", "},\n  {") + "\n ]"
+        text = text.replace(json.dumps(_EVENTS_SLOT), events_text, 1)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_finite_json(doc), indent=1, default=_json_default, allow_nan=False))
+    tmp.write_text(text)
     os.replace(tmp, path)
+    return events_text
 
 
 def writable_dir(path: Path, *, name: str = "--out", files: tuple[str, ...] = ()) -> Path:
@@ -566,16 +698,36 @@ def _cmd_run(args: argparse.Namespace) -> int:
     sc, watch = _scenario(args)
     Ts = _metrics_Ts(args, sc)
     out = writable_dir(args.out, files=("result.json", "arc.npz", "figure.png", "progress.log"))
-    arc, wall, failure = _simulate(sc, args, out, watch)
-    if failure is not None:
-        cause, message, code = failure
-        doc = _failure_document(sc, cause, message, wall)
-        doc["notes"] = ["no arc: the simulation did not return (see termination)"]
-        doc["exit_code"] = code
-        _write_json(out / "result.json", doc)
-        print(f"termination: {cause} - {message}", file=sys.stderr)
-        print(f"wrote {out / 'result.json'}", file=sys.stderr)
-        return code
+    with _SIGNALS:
+        arc, wall, failure = _simulate(sc, args, out, watch)
+        _clear_outputs(out, ("arc.npz", "figure.png"))
+        if failure is not None:
+            cause, message, code = failure
+            doc = _failure_document(sc, cause, message, wall)
+            doc["notes"] = ["no arc: the simulation did not return (see termination)"]
+            doc["exit_code"] = code
+            _write_json(out / "result.json", doc)
+            print(f"termination: {cause} - {message}", file=sys.stderr)
+            print(f"wrote {out / 'result.json'}", file=sys.stderr)
+            return code
+        state: dict[str, Any] = {"doc": None, "code": _run_exit_code(arc)}
+        try:
+            return _write_run(sc, args, out, arc, wall, Ts, state)
+        except KeyboardInterrupt as exc:  # a second signal, or one after the simulation
+            code = _exit_code_of(exc)
+            doc = state["doc"] or result_document(sc, arc, None, wall)
+            doc.setdefault("notes", []).append(
+                f"interrupted ({exc}) while the outputs were written: some may be missing"
+            )
+            doc["exit_code"] = code
+            _write_json(out / "result.json", doc)
+            print(f"hybrid-oc run: interrupted; wrote {out / 'result.json'}", file=sys.stderr)
+            return code
+
+
+def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: float, Ts: float,
+               state: dict[str, Any]) -> int:  # fmt: skip
+    """Metrics, conditioning, result.json, arc.npz and the figure of a returned arc."""
     notes: list[str] = []
     metrics = None
     try:
@@ -594,8 +746,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             notes.append(f"metrics not finite: {', '.join(bad)}")
     except Exception as exc:
         notes.append(f"metrics not computed: {type(exc).__name__}: {exc}")
-    code = EXIT_OK if arc.success else EXIT_INCOMPLETE
+    code = state["code"]
     doc = result_document(sc, arc, metrics, wall)
+    state["doc"] = doc
     cond = None
     try:
         from hybrid_oc.conditioning import assess
@@ -604,9 +757,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         doc["conditioning"] = cond.to_dict()
     except Exception as exc:
         notes.append(f"conditioning not assessed: {type(exc).__name__}: {exc}")
-    doc["notes"] = list(notes)
+    doc["notes"] = notes
     doc["exit_code"] = code if not notes else (code or EXIT_POSTPROCESS)
-    _write_json(out / "result.json", doc)  # written first: whatever happens next, it exists
+    events_text = _write_json(out / "result.json", doc)  # written first: whatever happens next, it exists
     wrote = [out / "result.json"]
     try:
         arc.save(out / "arc.npz")
@@ -628,9 +781,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     missing = [n for n in notes if not n.startswith(("figure not drawn", "figure: "))]
     if code == EXIT_OK and missing:
         code = EXIT_POSTPROCESS
-    doc["notes"] = notes
     doc["exit_code"] = code
-    _write_json(out / "result.json", doc)
+    _write_json(out / "result.json", doc, events_text)
     print(_metrics_table(sc, arc, metrics, wall))
     if cond is not None:
         print(f"conditioning: {cond.verdict()}")
@@ -709,6 +861,12 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
     return main_sensitivity(args)
 
 
+#: What ``verify`` writes into ``--out`` (checked before anything runs).
+_VERIFY_FILES = (
+    "verify.json", "spectrum.png", "variation.png", "inter_event.png", "error_bound.png", "event_rate.png",
+)  # fmt: skip
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     src = Path(args.scenario)
     if (src.exists() and _is_arc_file(src)) or src.suffix == ".npz":
@@ -719,11 +877,12 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                 f"option(s) {', '.join(given)} do not apply to an arc file ({src}): the arc is verified as saved."
             )
         arc = _load_arc(src)
-        out = writable_dir(args.out, files=("verify.json",))
+        out = writable_dir(args.out, files=_VERIFY_FILES)
     else:
         sc, watch = _scenario(args)
-        out = writable_dir(args.out, files=("verify.json", "progress.log"))
-        arc, _, failure = _simulate(sc, args, out, watch)
+        out = writable_dir(args.out, files=(*_VERIFY_FILES, "progress.log"))
+        with _SIGNALS:
+            arc, _, failure = _simulate(sc, args, out, watch)
         if failure is not None:
             cause, message, code = failure
             print(f"hybrid-oc verify: the simulation stopped: {cause} - {message}", file=sys.stderr)
@@ -821,9 +980,9 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError, AttributeError):  # pragma: no cover - not a real file
             pass
         return EXIT_OK
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print(f"hybrid-oc {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _exit_code_of(exc)
     except HybridOCError as exc:
         print(f"hybrid-oc {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INTERNAL

@@ -19,6 +19,7 @@ from __future__ import annotations
 import enum
 import json
 import math
+import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -50,6 +51,9 @@ class TerminationCause(enum.Enum):
     STATE_NOT_FINITE = "state_not_finite"
     SOLVER_FAILED = "solver_failed"
     WALL_TIME_EXCEEDED = "wall_time_exceeded"
+    #: stopped on request: a progress callback raised ``StopRun`` (the ``hybrid-oc``
+    #: command on Ctrl-C or SIGTERM)
+    INTERRUPTED = "interrupted"
 
     def __str__(self) -> str:
         return self.value
@@ -324,8 +328,16 @@ class HybridArc:
         return self.events.counts(self.network.n, self.horizon)
 
     # ------------------------------------------------------------------ dense evaluation
-    @staticmethod
-    def _times(t: Any) -> tuple[np.ndarray, bool]:
+    def _no_trajectory(self, what: str) -> ConfigError:
+        return ConfigError(
+            f"this arc stores no trajectory (simulated with store=False), so it cannot {what}: "
+            "it keeps its event table, termination and the metrics of the event table. "
+            "Simulate with store=True (the default) to evaluate or save an arc."
+        )
+
+    def _times(self, t: Any) -> tuple[np.ndarray, bool]:
+        if self.trajectory is None:
+            raise self._no_trajectory("be evaluated at given times")
         arr = np.asarray(t, float)
         scalar = arr.ndim == 0
         arr = np.atleast_1d(arr)
@@ -497,6 +509,12 @@ class HybridArc:
     def save(self, path: str | Path) -> Path:
         """Write the arc to ``path`` (``.npz``: arrays plus JSON metadata)."""
         path = Path(path)
+        if path.is_dir():
+            raise ConfigError(f"`path`: {str(path)!r} is a directory (give a file name, e.g. arc.npz).")
+        if self.trajectory is None:
+            raise self._no_trajectory("be saved")
+        if path.suffix != ".npz":  # numpy's rule: the suffix is added
+            path = path.with_name(path.name + ".npz")
         arrays = {
             "x0": self.x0,
             "ev_time": self.events.time,
@@ -508,8 +526,15 @@ class HybridArc:
             **self.trajectory.to_arrays(),
         }
         meta = json.dumps(self.metadata(), default=_json_default)
-        np.savez_compressed(path, metadata=np.asarray(meta), **arrays)
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        tmp = path.with_name(path.name + ".tmp")
+        try:  # written beside and renamed: an interrupted save leaves no truncated arc file
+            with open(tmp, "wb") as f:
+                _savez_fast(f, {"metadata": np.asarray(meta), **arrays})
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return path
 
     @classmethod
     def load(cls, path: str | Path) -> HybridArc:
@@ -529,7 +554,7 @@ class HybridArc:
             kind = meta["trajectory"]
             if kind not in TRAJECTORY_KINDS:
                 raise ConfigError(f"unknown trajectory kind {kind!r}")
-            _check_arc_arrays(arrs, aut.n)
+            _check_arc_arrays(arrs, aut.n, tf)
             traj = TRAJECTORY_KINDS[kind].from_arrays(aut.size, arrs, meta)
             events = EventTable.from_lists(
                 arrs["ev_time"], arrs["ev_node"], arrs["ev_jump"], arrs["ev_slope"], arrs["ev_x"],
@@ -563,6 +588,17 @@ class HybridArc:
             f"t_final={self.t_final:g}, events={len(self.events)}, "
             f"termination={self.termination.value})"
         )
+
+
+def _savez_fast(f: Any, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez_compressed(f, **arrays)`` at zlib level 1: the same ``.npz`` format
+    (``np.load`` reads it), within a few percent of the size, three times faster."""
+    import zipfile
+
+    with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1, allowZip64=True) as zf:
+        for name, arr in arrays.items():
+            with zf.open(name + ".npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
 
 
 def _json_default(obj: Any) -> Any:
@@ -613,8 +649,9 @@ def _read_arc_file(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return arrs, meta
 
 
-def _check_arc_arrays(arrs: dict[str, np.ndarray], n: int) -> None:
-    """Shapes of the event table and the initial state agree with the metadata."""
+def _check_arc_arrays(arrs: dict[str, np.ndarray], n: int, t_final: float) -> None:
+    """Shapes of the event table and the initial state agree with the metadata; the
+    initial state is finite and the event times are finite, sorted and in ``[0, t_final]``."""
     for key in ("x0", "ev_time", "ev_node", "ev_jump", "ev_slope", "ev_x"):
         if key not in arrs:
             raise ConfigError(f"array {key!r} is missing")
@@ -631,3 +668,16 @@ def _check_arc_arrays(arrs: dict[str, np.ndarray], n: int) -> None:
     node = arrs["ev_node"]
     if node.size and (node.min() < 0 or node.max() >= n):
         raise ConfigError(f"ev_node holds a node outside 0..{n - 1}")
+    if not np.all(np.isfinite(arrs["x0"])):
+        raise ConfigError("x0 holds a value that is not finite")
+    tev = arrs["ev_time"]
+    if tev.size:
+        if not np.all(np.isfinite(tev)):
+            raise ConfigError("ev_time holds a time that is not finite")
+        if np.any(np.diff(tev) < 0):
+            first = int(np.flatnonzero(np.diff(tev) < 0)[0]) + 1
+            raise ConfigError(f"ev_time is not sorted (event {first}: {tev[first]!r} < {tev[first - 1]!r})")
+        if tev[0] < 0 or tev[-1] > t_final * (1 + 1e-12):
+            raise ConfigError(f"ev_time runs outside [0, t_final = {t_final!r}]")
+        if np.any(np.diff(arrs["ev_jump"]) < 0) or arrs["ev_jump"][0] < 1:
+            raise ConfigError("ev_jump is not a nondecreasing jump counter from 1")

@@ -63,7 +63,6 @@ within the machine's memory; the network within :data:`hybrid_oc.network.MAX_NOD
 from __future__ import annotations
 
 import math
-import os
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -80,6 +79,7 @@ from hybrid_oc.coupling import (
     coupling_from_dict,
 )
 from hybrid_oc.errors import ConfigError, ScenarioError, integer, real_number
+from hybrid_oc.limits import MAX_SAMPLES, MAX_STATE, MAX_STEPS, check_grid, check_horizon, check_sample_memory
 from hybrid_oc.network import MAX_EDGES, MAX_NODES, Network
 from hybrid_oc.trigger import TRIGGER_KINDS, TriggerRule, trigger_from_dict
 
@@ -99,14 +99,6 @@ __all__ = [
 
 ENGINES = ("continuous", "sampled", "exact", "precise")
 
-#: Largest accepted ``|x0_i|``: beyond it squared errors overflow and ``delta`` is below
-#: the state's floating-point resolution.
-MAX_STATE = 1e9
-#: Largest number of samples ``horizon / Ts`` of a metrics grid or of the sampled engine.
-MAX_SAMPLES = 100_000_000
-#: Largest number of integration steps ``horizon / max_step`` a ``max_step`` may force.
-MAX_STEPS = 1_000_000_000
-
 # Engine options checked at the boundary (the engines check them again).
 _POSITIVE_OPTIONS = {"rtol", "atol", "max_step", "Ts", "tie_tol", "root_xtol", "zeno_window",
                      "kink_window", "max_wall", "near_time", "near_threshold"}  # fmt: skip
@@ -116,33 +108,6 @@ _INT_OPTIONS = {"max_events": 1, "n_sub": 0, "zeno_jumps": 1, "budget": 1, "max_
 _BOOL_OPTIONS = {"exact_guard", "store", "integrals", "history"}
 _STR_OPTIONS = {"method"}
 _RTOL_MIN = 100 * np.finfo(float).eps
-
-
-def _physical_memory() -> int:
-    """Bytes of physical memory (8 GiB if the platform does not say)."""
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
-        return 8 * 2**30
-
-
-def check_grid(horizon: float, Ts: float, *, name: str = "Ts") -> int:
-    """Samples ``round(horizon / Ts)`` of the grid ``t_k = k Ts``; errors name ``name``.
-
-    The grid must hold at least one sample and at most :data:`MAX_SAMPLES`.
-    """
-    Ts = real_number(name, Ts, positive=True)
-    if Ts > horizon * (1 + 1e-9):
-        raise ConfigError(
-            f"`{name}` ({Ts!r}) must not exceed the horizon ({horizon!r}): the sample grid would be empty."
-        )
-    samples = horizon / Ts
-    if samples > MAX_SAMPLES:
-        raise ConfigError(
-            f"`{name}` ({Ts!r}) gives horizon / Ts = {samples:.3g} samples, more than the limit of "
-            f"{MAX_SAMPLES:.0e} (hybrid_oc.scenarios.MAX_SAMPLES); increase `{name}` or shorten the horizon."
-        )
-    return max(1, int(round(samples)))
 
 
 def _check_engine_options(engine: str, options: Any, horizon: float, net: Network) -> dict:
@@ -194,14 +159,7 @@ def _check_engine_options(engine: str, options: Any, horizon: float, net: Networ
                 f"`engine.Ts` must divide the horizon into a whole number of samples "
                 f"(got Ts={Ts!r}, horizon={horizon!r})."
             )
-        need = (M + 1) * (net.n + 3 * net.m) * 8
-        have = _physical_memory()
-        if need > have // 2:
-            raise ConfigError(
-                f"the sampled engine would store {need / 2**30:.1f} GiB of samples ((horizon / Ts + 1) x "
-                f"(n + 3 m) floats), more than half of this machine's {have / 2**30:.1f} GiB: "
-                "increase `engine.Ts`, shorten the horizon or use the exact engine."
-            )
+        check_sample_memory(M, net.n, net.m, name="engine.Ts")
     return out
 
 
@@ -269,8 +227,7 @@ class Scenario:
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"`{name}` must be > 0 and finite (got {v!r}).")
             object.__setattr__(self, name, float(v))
-        if self.horizon > 1e12:
-            raise ConfigError(f"`horizon` must be <= 1e12 s (got {self.horizon!r}).")
+        check_horizon(self.horizon)
         scale = max(1.0, float(np.max(np.abs(x0))), float(self.command.value_bound()))
         if self.delta < 1e-12 * scale:
             raise ConfigError(
@@ -529,6 +486,20 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "scenario") -> Sce
             raise ScenarioError(
                 f"{source}: `x0` has {x0_len} entries but the network has {n} nodes (from {origin}); "
                 "give one initial state per node."
+            )
+        # labels checked as written (with one_based the Network sees them shifted by one)
+        lo_label, hi_label = shift, n - 1 + shift
+        out_edge = np.flatnonzero(((edges < 0) | (edges >= n)).any(axis=1))
+        if out_edge.size:
+            raise ScenarioError(
+                f"{source}: `network.edges` has a node label out of range {lo_label}..{hi_label}"
+                f"{' (one_based = true)' if one_based else ''}: edge {(edges[out_edge[0]] + shift).tolist()}."
+            )
+        out_lead = [v + shift for v in leaders if not 0 <= v < n]
+        if out_lead:
+            raise ScenarioError(
+                f"{source}: `network.leaders` has a node label out of range {lo_label}..{hi_label}"
+                f"{' (one_based = true)' if one_based else ''}: {out_lead[0]}."
             )
         x0 = _state_vector(x0_raw, n)
         network = Network(n, edges, leaders)

@@ -852,7 +852,12 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
         except HybridOCError as exc:
             print(f"hybrid-oc: error: {exc}", file=sys.stderr)
             return 2
-    out: Path = args.out
+    from hybrid_oc.sweep import writable_dir
+
+    # checked before the ensemble runs: an unusable --out fails at once (exit code 2)
+    out: Path = writable_dir(
+        Path(args.out), name="--out", files=("sensitivity.json", "sensitivity_metrics.png", "predictability.png")
+    )
     overrides = {"horizon": args.horizon} if getattr(args, "horizon", None) is not None else {}
     try:
         result = run_sensitivity(

@@ -1036,6 +1036,8 @@ def _run_locked(
     old_header, old_rows, damaged = _scan(out) if resume else ([], [], 0)
     latest = {r["run_id"]: r for r in old_rows}
     done = {rid for rid, r in latest.items() if r.get("status") in ("ok", "terminated")}
+    if arc_dir is not None:  # --save-arcs: a row done without its arc file is run again for it
+        done = {rid for rid in done if (Path(arc_dir) / f"{rid}.npz").exists()}
     header = _header(spec.runs)
     for col in old_header:
         if col not in header and col != _CHECK:

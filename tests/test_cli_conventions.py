@@ -156,11 +156,17 @@ def test_max_wall_stops_a_runaway_run_and_progress_reaches_log_and_pipe(tmp_path
     # a budget the projection cannot exceed, so that only the wall-time limit stops it
     rc, _, err = _run(["run", "example1", "--delta", "1e-9", "--engine", "exact", "--max-wall", "2.5",
                        "--max-events", "1000000000000", "--out", str(out)], capsys)  # fmt: skip
-    assert time.perf_counter() - t0 < 20
+    # the run stops after 2.5 s; writing the outputs of the arc so far (10^5-10^6 events)
+    # takes longer
+    assert time.perf_counter() - t0 < 90
     assert rc == 3
     doc = _strict_json(out / "result.json")
     assert doc["termination"]["cause"] == "wall_time_exceeded"
     assert "max_wall" in doc["termination"]["message"]
+    # the arc so far is kept: its events, t_final and arc file
+    assert len(doc["events"]) > 1000 and 0 < doc["t_final"] < 40
+    arc = hoc.HybridArc.load(out / "arc.npz")
+    assert len(arc.events) == len(doc["events"]) and arc.t_final == doc["t_final"]
     log = (out / "progress.log").read_text()
     assert "t = " in log and "wall_time_exceeded" in log
     assert "t = " in err  # stderr is not a terminal here: plain progress lines still appear

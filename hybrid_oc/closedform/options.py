@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from hybrid_oc.errors import ConfigError
+from hybrid_oc.limits import check_tie_tol
 
 __all__ = ["ExactOptions"]
 
@@ -74,6 +75,7 @@ class ExactOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"`{name}` must be > 0 and finite (got {v!r}).")
+        check_tie_tol(self.tie_tol)
         for name in ("budget", "max_iterations", "max_events", "zeno_jumps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

@@ -18,6 +18,12 @@ Every engine stops a run that cannot finish in reasonable time with its own
 * ``ZENO_SUSPECTED``: the last ``zeno_jumps`` jumps fell within ``zeno_window`` seconds
   of simulated time (the events accumulate);
 * ``WALL_TIME_EXCEEDED``: more than ``max_wall`` seconds of wall time have passed.
+
+A progress callback may also end a run: if it raises :class:`StopRun`, the engine stops
+at that point (after the jump or segment it reported) and returns the arc so far with
+the exception's cause and message (:func:`report_progress`). The ``hybrid-oc`` command
+uses it for Ctrl-C / SIGTERM (``INTERRUPTED``) and for ``--max-wall`` on engines without
+a ``max_wall`` option.
 """
 
 from __future__ import annotations
@@ -31,12 +37,14 @@ import numpy as np
 from hybrid_oc.result import TerminationCause
 
 __all__ = [
+    "StopRun",
     "budget_exceeded",
     "projected_events",
     "projection_exceeds",
     "projection_limit",
     "projection_min_events",
     "recent_projection",
+    "report_progress",
     "wall_exceeded",
 ]
 
@@ -51,6 +59,27 @@ PROJECTION_EVENTS_PER_NODE = 10
 #: An early stop needs the projected count above this many times ``max_events`` (a
 #: projection in between runs on, up to ``max_events`` itself).
 PROJECTION_MARGIN = 10.0
+
+
+class StopRun(Exception):
+    """Raised by a progress callback to end the run where it was called, with ``cause``
+    (a :class:`~hybrid_oc.result.TerminationCause`) and ``message``: the engine returns
+    the arc up to that time, ``t_final`` included."""
+
+    def __init__(self, cause: TerminationCause, message: str) -> None:
+        super().__init__(message)
+        self.cause, self.message = TerminationCause(cause), str(message)
+
+
+def report_progress(progress, t: float, events: int) -> tuple[TerminationCause, str] | None:
+    """Call ``progress(t, events)`` (if any); ``(cause, message)`` if it raised :class:`StopRun`."""
+    if progress is None:
+        return None
+    try:
+        progress(t, events)
+    except StopRun as stop:
+        return stop.cause, stop.message
+    return None
 
 
 def projection_min_events(nodes: int) -> int:
@@ -113,7 +142,7 @@ def wall_exceeded(t: float, start_wall: float | None, max_wall: float | None) ->
     used = time.perf_counter() - start_wall
     if used > max_wall:
         return TerminationCause.WALL_TIME_EXCEEDED, (
-            f"The wall-time limit max_wall={max_wall:g} s was reached at t = {t!r} "
+            f"The wall-time limit max_wall={max_wall:g} s was reached at t = {float(t)!r} "
             f"({used:.1f} s). Raise `max_wall` or shorten the horizon."
         )
     return None
@@ -144,7 +173,7 @@ def budget_exceeded(
     """
     if n_events >= max_events:
         return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
-            f"The event budget max_events={max_events} was used up at t = {t!r}. "
+            f"The event budget max_events={max_events} was used up at t = {float(t)!r}. "
             "Increase `max_events` or shorten the horizon."
         )
     if projection_exceeds(t, n_events, horizon, max_events, nodes, event_times):
@@ -157,7 +186,7 @@ def budget_exceeded(
         )
     if len(jump_times) >= zeno_jumps and t - jump_times[-zeno_jumps] < zeno_window:
         return TerminationCause.ZENO_SUSPECTED, (
-            f"{zeno_jumps} jumps within {zeno_window} s before t = {t!r}: "
+            f"{zeno_jumps} jumps within {zeno_window} s before t = {float(t)!r}: "
             "the events accumulate (Zeno-like). Check `delta` and the command's "
             "derivative, or relax `zeno_jumps`/`zeno_window`."
         )

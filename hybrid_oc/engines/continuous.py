@@ -81,10 +81,11 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.automaton import HybridAutomaton
-from hybrid_oc.engines._budget import budget_exceeded, wall_exceeded
+from hybrid_oc.engines._budget import budget_exceeded, report_progress, wall_exceeded
 from hybrid_oc.errors import ConfigError
 from hybrid_oc.flow import ClosedWeightLayout, ClosedWeightSegment, guard
 from hybrid_oc.interpolant import evaluate_rows, family, row_function
+from hybrid_oc.limits import check_horizon, check_tie_tol
 from hybrid_oc.result import EventLog, HybridArc, TerminationCause
 from hybrid_oc.trajectories import ClosedWeightTrajectory
 from hybrid_oc.trigger import TriggerRule
@@ -170,6 +171,7 @@ class ContinuousOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"`{name}` must be > 0 and finite (got {v!r}).")
+        check_tie_tol(self.tie_tol)
         if self.rtol < 100 * np.finfo(float).eps:
             raise ConfigError(f"`rtol` must be >= {100 * np.finfo(float).eps:.2g} (got {self.rtol!r}).")
         if not isinstance(self.guard_tol, int | float) or not (self.guard_tol >= 0):
@@ -468,9 +470,9 @@ def simulate_continuous(
     HybridArc
     """
     opts = options or ContinuousOptions()
-    T = float(horizon)
-    if not (math.isfinite(T) and T > 0):
-        raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
+    T = check_horizon(horizon)
+    if not isinstance(automaton, HybridAutomaton):
+        raise ConfigError(f"`automaton` must be a HybridAutomaton (got {type(automaton).__name__}).")
     aut = automaton
     net = aut.network
     n, m = net.n, net.m
@@ -536,7 +538,7 @@ def simulate_continuous(
             status = solver.step()
             if solver.status == "failed":
                 cause = TerminationCause.SOLVER_FAILED
-                message = f"The integrator failed at t = {solver.t!r}: {status}. Loosen `rtol`/`atol`."
+                message = f"The integrator failed at t = {float(solver.t)!r}: {status}. Loosen `rtol`/`atol`."
                 break
             stats["steps"] += 1
             t_old, t_new = solver.t_old, solver.t
@@ -547,7 +549,7 @@ def simulate_continuous(
                     break
             if not np.all(np.isfinite(solver.y)):
                 cause = TerminationCause.STATE_NOT_FINITE
-                message = f"The state became non-finite at t = {t_new!r}."
+                message = f"The state became non-finite at t = {float(t_new)!r}."
                 break
             dense = solver.dense_output()
             if general:
@@ -614,9 +616,7 @@ def simulate_continuous(
                 traj.append(dense, t_star)
             h_prev = t_new - t_old  # the accepted step length (not its truncation at t_star)
             t, y = t_star, y_star
-            if progress is not None:
-                progress(t, len(events))
-            stop = budget_exceeded(
+            stop = report_progress(progress, t, len(events)) or budget_exceeded(
                 t,
                 len(events),
                 jump_times,
@@ -636,8 +636,10 @@ def simulate_continuous(
                 cause, message = stop
             break
         stats["rhs_evaluations"] += solver.nfev
-        if progress is not None:
-            progress(t, len(events))
+        if cause is TerminationCause.T_REACHED_END:
+            stop = report_progress(progress, t, len(events))
+            if stop is not None:
+                cause, message = stop
 
     stats["wall_time"] = _time.perf_counter() - start_wall
     return HybridArc(

@@ -48,7 +48,6 @@ without a closed form (``dynamic``) is refused with a :class:`ConfigError` namin
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -74,8 +73,10 @@ from hybrid_oc.engines._budget import (
     projection_exceeds,
     projection_limit,
     projection_min_events,
+    report_progress,
 )
 from hybrid_oc.errors import ConfigError, SimulationError
+from hybrid_oc.limits import check_horizon
 from hybrid_oc.result import EventTable, HybridArc, TerminationCause
 from hybrid_oc.trajectories import ExactTrajectory
 
@@ -132,9 +133,9 @@ def simulate_exact(
     ('exact', 'T_REACHED_END')
     """
     opts = options or ExactOptions()
-    T = float(horizon)
-    if not (math.isfinite(T) and T > 0):
-        raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
+    T = check_horizon(horizon)
+    if not isinstance(automaton, HybridAutomaton):
+        raise ConfigError(f"`automaton` must be a HybridAutomaton (got {type(automaton).__name__}).")
     start_wall = _time.perf_counter()
     aut = automaton
     aut.require_trigger("exact", ENGINE_TRIGGERS["exact"])
@@ -224,9 +225,7 @@ def simulate_exact(
             ev_j.extend([jump_index + 1] * nodes_arr.size)
             ev_s.extend(slopes.tolist())
             ev_x.extend(np.asarray(xv).tolist())
-            if progress is not None:
-                progress(t, len(ev_t))
-            stop = budget_exceeded(
+            stop = report_progress(progress, t, len(ev_t)) or budget_exceeded(
                 t,
                 len(ev_t),
                 jump_times,
@@ -309,12 +308,14 @@ def _run_compiled(
             et.extend(ev[0])
         op_chunks.append(mach.take_ops())
         t = mach.current_time
+        if status in (RUN_BATCH, RUN_PROJECTED):
+            requested = report_progress(progress, t, n_events)
+            if requested is not None:
+                projected_stop = requested
+                break
         if status == RUN_BATCH:
-            progress(t, n_events)
             continue
         if status == RUN_PROJECTED:  # the mean rate projects too many: the recent rate too?
-            if progress is not None:
-                progress(t, n_events)
             projected_stop = _projected_stop(t, n_events, mach.horizon, opts, mach.n, et.view())
             if projected_stop is None:
                 continue
@@ -325,8 +326,7 @@ def _run_compiled(
     if projected_stop is not None:
         cause, message = projected_stop
     elif status in (RUN_BUDGET, RUN_ZENO):
-        if progress is not None:
-            progress(t, n_events)
+        report_progress(progress, t, n_events)  # the budget stops the run anyway
         ops_all = np.concatenate(op_chunks)
         jump_times = ops_all[ops_all[:, 1] == 0, 0].tolist()
         stop = budget_exceeded(

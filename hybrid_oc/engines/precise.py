@@ -39,7 +39,7 @@ import numpy as np
 
 from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.closedform.options import ExactOptions
-from hybrid_oc.engines._budget import budget_exceeded
+from hybrid_oc.engines._budget import budget_exceeded, report_progress
 from hybrid_oc.errors import ConfigError, SimulationError
 from hybrid_oc.precise.machine import CHECK, CROSS, KINK, PreciseMachine
 from hybrid_oc.precise.numbers import MPNumbers
@@ -222,9 +222,7 @@ def simulate_precise(
             ev_j.extend([jump_index] * len(nodes))
             ev_s.extend(slopes)
             ev_x.extend(vals)
-            if progress is not None:
-                progress(_f(t), len(ev_t))
-            stop = budget_exceeded(
+            stop = report_progress(progress, _f(t), len(ev_t)) or budget_exceeded(
                 _f(t),
                 len(ev_t),
                 jump_times,

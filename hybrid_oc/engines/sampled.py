@@ -46,8 +46,9 @@ from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.command import Constant, FilteredSquareWave, Sinusoid, SmoothStep
 from hybrid_oc.coupling import OrchestratedCoupling, StaticCoupling
 from hybrid_oc.discrete import tie_rtol
-from hybrid_oc.engines._budget import wall_exceeded
+from hybrid_oc.engines._budget import report_progress, wall_exceeded
 from hybrid_oc.errors import ConfigError
+from hybrid_oc.limits import check_grid, check_horizon, check_sample_memory
 from hybrid_oc.result import EventLog, EventTable, HybridArc, TerminationCause
 from hybrid_oc.trajectories import GridTrajectory
 from hybrid_oc.trigger import disagreement
@@ -143,15 +144,16 @@ def simulate_sampled(
     Returns a :class:`~hybrid_oc.result.HybridArc` whose trajectory is the Euler polygon.
     """
     opts = options or SampledOptions()
-    T = float(horizon)
-    if not (math.isfinite(T) and T > 0):
-        raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
+    T = check_horizon(horizon)
+    if not isinstance(automaton, HybridAutomaton):
+        raise ConfigError(f"`automaton` must be a HybridAutomaton (got {type(automaton).__name__}).")
     Ts = opts.Ts
-    M = int(round(T / Ts))
+    M = check_grid(T, Ts)
     if M < 1 or not math.isclose(M * Ts, T, rel_tol=1e-9, abs_tol=1e-12):
         raise ConfigError(
             f"`Ts` must divide the horizon into a whole number of samples (got Ts={Ts!r}, T={T!r})."
         )
+    check_sample_memory(M, automaton.network.n, automaton.network.m)
     why_not = compiled_support(automaton) if opts.compiled is not False else "compiled=False"
     if opts.compiled is True and why_not is not None:
         raise ConfigError(
@@ -190,12 +192,13 @@ def simulate_sampled(
 
 
 def _not_finite(t: float, Ts: float) -> tuple[TerminationCause, str]:
-    return TerminationCause.STATE_NOT_FINITE, f"The state became non-finite at t = {t + Ts!r}; reduce `Ts`."
+    return TerminationCause.STATE_NOT_FINITE, f"The state became non-finite at t = {float(t + Ts)!r}; reduce `Ts`."
 
 
 def _budget(t: float, max_events: int) -> tuple[TerminationCause, str]:
     return TerminationCause.EVENT_BUDGET_EXHAUSTED, (
-        f"The event budget max_events={max_events} was used up at t = {t!r}. Increase `max_events`."
+        f"The event budget max_events={max_events} was used up at t = {float(t)!r} (by the broadcasts of "
+        "that sample, all kept; the arc ends after its Euler step). Increase `max_events`."
     )
 
 
@@ -269,9 +272,7 @@ def _loop_python(aut, y, disc, tk, c_gl, opts, progress):
                 k_end = k + 1
                 break
             if k % 1000 == 0:
-                if progress is not None:
-                    progress(t, len(events))
-                stop = wall_exceeded(t, start_wall, opts.max_wall)
+                stop = report_progress(progress, t, len(events)) or wall_exceeded(t, start_wall, opts.max_wall)
                 if stop is not None:
                     cause, message = stop
                     k_end = k + 1
@@ -360,9 +361,10 @@ def _loop_compiled(aut, y, disc, tk, c_gl, opts, progress):
             cause, message = _not_finite(t, Ts) if status == sk.NOT_FINITE else _budget(t, opts.max_events)
             break
         k = stop
-        if progress is not None and (stop - 1) % 1000 == 0:
-            progress(float(tk[stop - 1]), n_ev)
-        over = wall_exceeded(float(tk[stop - 1]), start_wall, opts.max_wall)
+        over = None
+        if (stop - 1) % 1000 == 0:
+            over = report_progress(progress, float(tk[stop - 1]), n_ev)
+        over = over or wall_exceeded(float(tk[stop - 1]), start_wall, opts.max_wall)
         if over is not None:
             cause, message = over
             k_end = stop

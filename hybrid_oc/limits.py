@@ -1,0 +1,98 @@
+"""The sizes every entry point accepts, checked in one place.
+
+A :class:`~hybrid_oc.scenarios.Scenario` checks them when it is built, and the engine
+functions (:func:`~hybrid_oc.engines.continuous.simulate_continuous`, ...) check them
+again for an automaton built by hand, so that a run that cannot fit is refused with a
+message naming the field instead of failing after minutes (or allocating petabytes).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from hybrid_oc.errors import ConfigError, real_number
+
+__all__ = [
+    "MAX_HORIZON",
+    "MAX_SAMPLES",
+    "MAX_STATE",
+    "MAX_STEPS",
+    "MAX_TIE_TOL",
+    "check_grid",
+    "check_horizon",
+    "check_sample_memory",
+    "check_tie_tol",
+    "physical_memory",
+]
+
+#: Largest accepted ``|x0_i|``: beyond it squared errors overflow and ``delta`` is below
+#: the state's floating-point resolution.
+MAX_STATE = 1e9
+#: Largest accepted horizon [s].
+MAX_HORIZON = 1e12
+#: Largest number of samples ``horizon / Ts`` of a metrics grid or of the sampled engine.
+MAX_SAMPLES = 100_000_000
+#: Largest number of integration steps ``horizon / max_step`` a ``max_step`` may force.
+MAX_STEPS = 1_000_000_000
+#: Largest ``tie_tol`` [s] of the continuous and exact engines: the window that merges
+#: crossings into one simultaneous jump is a numerical tolerance, not a model parameter;
+#: a wider one merges events that are distinct in the model (and changes the sequence).
+MAX_TIE_TOL = 1e-6
+
+
+def physical_memory() -> int:
+    """Bytes of physical memory (8 GiB if the platform does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        return 8 * 2**30
+
+
+def check_horizon(horizon: Any, *, name: str = "horizon") -> float:
+    """``horizon`` as a float in ``(0, MAX_HORIZON]``; :class:`ConfigError` naming ``name`` otherwise."""
+    T = real_number(name, horizon, positive=True)
+    if T > MAX_HORIZON:
+        raise ConfigError(f"`{name}` must be <= {MAX_HORIZON:g} s (got {horizon!r}).")
+    return T
+
+
+def check_tie_tol(value: float) -> None:
+    """Refuse a ``tie_tol`` above :data:`MAX_TIE_TOL` (it must already be > 0 and finite)."""
+    if value > MAX_TIE_TOL:
+        raise ConfigError(
+            f"`tie_tol` must be <= {MAX_TIE_TOL:g} s (got {value!r}): it is the window of round-off in "
+            "which crossings count as simultaneous, and a wider one merges distinct events."
+        )
+
+
+def check_grid(horizon: float, Ts: float, *, name: str = "Ts") -> int:
+    """Samples ``round(horizon / Ts)`` of the grid ``t_k = k Ts``; errors name ``name``.
+
+    The grid must hold at least one sample and at most :data:`MAX_SAMPLES`.
+    """
+    Ts = real_number(name, Ts, positive=True)
+    if Ts > horizon * (1 + 1e-9):
+        raise ConfigError(
+            f"`{name}` ({Ts!r}) must not exceed the horizon ({horizon!r}): the sample grid would be empty."
+        )
+    samples = horizon / Ts
+    if samples > MAX_SAMPLES:
+        raise ConfigError(
+            f"`{name}` ({Ts!r}) gives horizon / Ts = {samples:.3g} samples, more than the limit of "
+            f"{MAX_SAMPLES:.0e} (hybrid_oc.limits.MAX_SAMPLES); increase `{name}` or shorten the horizon."
+        )
+    return max(1, int(round(samples)))
+
+
+def check_sample_memory(samples: int, n: int, m: int, *, name: str = "Ts") -> None:
+    """Refuse a sampled run whose stored samples ``(samples + 1) x (n + 3 m)`` floats need
+    more than half of this machine's memory."""
+    need = (samples + 1) * (n + 3 * m) * 8
+    have = physical_memory()
+    if need > have // 2:
+        raise ConfigError(
+            f"the sampled engine would store {need / 2**30:.1f} GiB of samples ((horizon / Ts + 1) x "
+            f"(n + 3 m) floats), more than half of this machine's {have / 2**30:.1f} GiB: "
+            f"increase `{name}`, shorten the horizon or use the exact engine."
+        )
