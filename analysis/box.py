@@ -1,9 +1,11 @@
 """The weight box ``[lo, hi]`` and points in it.
 
 Every directed weight of the orchestrated law stays in
-``[lo, hi] = [min(a_min, a0, gamma_low a_max), max(a0, gamma_high a_max)]`` for all time
-(each of ``a``, ``theta``, ``gamma`` is a first-order filter towards a target inside
-its range; the algebraic weights copy or take maxima of such weights). A-priori
+``[lo, hi] = [min(a0, a_min, gamma_low a_max), max(a0, a_min, gamma_high a_max)]`` for
+all time (:meth:`hybrid_oc.coupling.OrchestratedCoupling.weight_box`: each of ``a``,
+``theta``, ``gamma`` is a first-order filter towards a target inside its range, and
+``theta``'s target is ``a_min`` while idle, which may lie above ``gamma_high a_max``; the
+algebraic weights copy or take maxima of such weights). A-priori
 statements "for every trajectory" are statements about ``F(a)`` for ``a`` in this box.
 
 Two readings of the box:

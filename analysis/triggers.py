@@ -18,13 +18,16 @@ of :mod:`hybrid_oc.trigger`:
   and over all jump instants (:func:`tail_accumulation`: a tail of geometrically
   shrinking inter-event times whose sum converges where the arc stops, before the
   horizon, or inter-event times at the time resolution), with the event rate per unit time and
-  its growth at the end of the run as supporting evidence.
+  its growth at the end of the run as supporting evidence. Where the rule's bound holds
+  on every interval and is positive (:func:`check_trigger_bounds`), accumulation is
+  excluded and the heuristic's verdict is reported, not counted.
 * :func:`rule_conditions` lists the papers' parameter conditions that are not validated
   when a rule is built (they involve the network or are convergence conditions).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -75,7 +78,8 @@ def tail_accumulation(
 
     * an inter-event time is at the time resolution (``<= time_resolution max(1, t)``), or
     * the sequence ends with at least ``min_run`` strictly shrinking inter-event times
-      whose geometric ratio over the *last* ``min_run`` of them is ``r <= max_ratio``,
+      whose ratio over the *last* ``min_run`` of them (the median of the consecutive
+      ratios ``tau_(k+1) / tau_k``, not moved by one outlier gap) is ``r <= max_ratio``,
       their sum converges to ``t* = t_last + tau_last r / (1 - r)``, the arc did not get
       past it (``t_final <= t* + end_slack tau_last``), and ``t*`` lies before the horizon
       (or the arc stopped early).
@@ -110,7 +114,7 @@ def tail_accumulation(
             f"the table ends with {tail} shrinking inter-event times (< {min_run})",
         )
     seg = tau[-min(tail, max(min_run, 2)) :]
-    r = float(np.exp(np.mean(np.log(seg[1:] / seg[:-1]))))
+    r = float(np.median(seg[1:] / seg[:-1]))
     lim = float(t[-1] + seg[-1] * r / (1 - r)) if r < 1 else math.inf
     stopped_early = t_final < hz * (1 - 1e-12)
     at_limit = t_final <= lim + end_slack * seg[-1]
@@ -203,8 +207,16 @@ def accumulation_report(
     time_resolution: float = 1e-12,
     end_slack: float = 10.0,
     rate_bins: int = 50,
+    lower_bound: float | None = None,
 ) -> AccumulationReport:
     """Accumulation-point (Zeno) evidence on any event table.
+
+    With ``lower_bound``, a positive lower bound that every inter-event time of every
+    node respects on the arc (a rule's inter-event bound that holds, e.g.
+    :func:`check_trigger_bounds`), accumulation is excluded: each node has at most
+    ``t_final / lower_bound`` events. No test is then ``suspected``; a test the
+    gap-ratio heuristic flagged says so in its reason. The heuristic decides only
+    without such a bound.
 
     Parameters
     ----------
@@ -220,6 +232,9 @@ def accumulation_report(
         As in :func:`tail_accumulation`.
     rate_bins : int
         Bins of the event-rate histogram over ``[0, t_final]``.
+    lower_bound : float, optional
+        Proven positive lower bound on every inter-event time on the arc (ignored unless
+        ``> time_resolution max(1, t_final)``).
 
     Examples
     --------
@@ -246,6 +261,24 @@ def accumulation_report(
     }
     per_node = [tail_accumulation(t[nd == i], node=i, **kw) for i in range(n)]
     jumps = tail_accumulation(np.unique(t), node=-1, **kw)
+    excluded = (
+        lower_bound is not None
+        and math.isfinite(lower_bound)
+        and lower_bound > time_resolution * max(1.0, abs(t_final))
+    )
+    if excluded:
+
+        def _excl(a: AccumulationTest) -> AccumulationTest:
+            if not a.suspected:
+                return a
+            why = (
+                f"excluded: every inter-event time >= {lower_bound:.4g} s > 0 (the rule's bound holds); "
+                f"the gap-ratio heuristic alone: {a.reason}"
+            )
+            return dataclasses.replace(a, suspected=False, reason=why)
+
+        per_node = [_excl(a) for a in per_node]
+        jumps = _excl(jumps)
     width = max(t_final, 1e-300) / rate_bins
     edges = np.linspace(0.0, max(t_final, 1e-300), rate_bins + 1)
     counts, _ = np.histogram(t, bins=edges)
@@ -262,6 +295,19 @@ def accumulation_report(
             reason += (
                 f"; event rate in the last bin {growth:.3g}x the median ({counts[nz[-1]] / width:.4g}/s)"
             )
+    elif excluded:
+        when = math.nan
+        flagged = [a for a in [*per_node, jumps] if a.reason.startswith("excluded")]
+        reason = (
+            f"no accumulation: excluded by the rule's inter-event bound (every inter-event time "
+            f">= {lower_bound:.4g} s > 0 on the arc)"
+            + (
+                "; the gap-ratio heuristic, which only decides without such a bound, flagged "
+                + ", ".join("jumps" if a.node < 0 else f"node {a.node}" for a in flagged)
+                if flagged
+                else ""
+            )
+        )
     else:
         when = math.nan
         reason = "no accumulation: no tail of geometrically shrinking inter-event times converging where the arc stops"
@@ -572,6 +618,12 @@ def check_trigger_bounds(
         holds.append(bool(ratio[i] >= 1 - rtol))
         bounds_out.append(np.asarray(b, dtype=float))
         speeds_out.append(speed)
+    # A bound that holds for every interval and is positive excludes accumulation.
+    proven = None
+    if has_bound and all(h is True for h in holds) and any(b.size for b in bounds_out):
+        proven = float(min(float(np.min(b)) for b in bounds_out if b.size))
+        if not (math.isfinite(proven) and proven > 0):
+            proven = None
     acc = accumulation_report(
         t_all,
         nd_all,
@@ -580,6 +632,7 @@ def check_trigger_bounds(
         horizon=getattr(arc, "horizon", None),
         min_run=min_run,
         max_ratio=max_ratio,
+        lower_bound=proven,
     )
     return TriggerBoundReport(
         rule=rule.to_dict(),

@@ -19,6 +19,11 @@ the weight filters' transients), then runs
    (constant, exponential ``c0 + c1``), else it is not formed;
 5. the sympy identity ``node_base_error_dynamics == error_dynamics`` for this graph.
 
+Every check reads the arc on ``[0, t_final]`` only. The first check, ``run.complete``,
+fails when the arc did not reach its horizon (termination cause other than
+``t_reached_end``: an event budget, a wall-time limit, a Zeno stop, a non-finite state,
+an interrupted run): the other verdicts then say nothing about the rest of the horizon.
+
 :func:`main_verify` prints the report and writes ``verify.json`` and the figures; it is
 what ``hybrid-oc verify`` calls.
 """
@@ -204,6 +209,12 @@ class VerifyReport(ResultMixin):
         g, b, bs = self.gao, self.box_directed, self.box_symmetric
         z = self.zeno
         return {
+            "termination": self.meta.get("termination"),
+            "complete": None
+            if self.meta.get("termination") is None
+            else self.meta.get("termination") == "t_reached_end",
+            "t_final": self.meta.get("t_final"),
+            "horizon": self.meta.get("horizon"),
             "L": g.L,
             "sigma_s_trajectory": g.sigma_s,
             "sigma_s_box_certified": b.sigma_cert,
@@ -237,9 +248,12 @@ class VerifyReport(ResultMixin):
     def format_table(self) -> str:
         """Text report: header, verdict table, then each section's table."""
         m = self.meta
+        stopped = m.get("termination") not in (None, "t_reached_end")
         head = (
             f"verify: {m.get('scenario')}  {m.get('law')}  n={m.get('n')}  "
-            f"delta={m.get('delta'):g}  T={m.get('t_final'):g}  box=[{m.get('lo'):g}, "
+            f"delta={m.get('delta'):g}  T={m.get('t_final'):g}"
+            + (f" of {m.get('horizon'):g} (stopped: {m.get('termination')})" if stopped else "")
+            + f"  box=[{m.get('lo'):g}, "
             f"{m.get('hi'):g}]  samples={m.get('samples')}  ({m.get('wall_s', 0):.1f} s)"
         )
         parts = [
@@ -316,6 +330,45 @@ def _largest_threshold(rule: Any) -> float | None:
     return None  # relative, dynamic: the threshold follows the state
 
 
+def _run_complete(arc: Any) -> tuple[ConditionCheck, dict[str, Any]]:
+    """``run.complete``: the arc reached its horizon (termination ``t_reached_end``).
+
+    Returns the check and the meta entries ``horizon``, ``termination`` and
+    ``termination_message``. An arc that does not record its termination gives an
+    undecided check (``holds = None``).
+    """
+    T = float(arc.t_final)
+    horizon = getattr(arc, "horizon", None)
+    horizon = T if horizon is None else float(horizon)
+    cause = getattr(arc, "termination", None)
+    value = getattr(cause, "value", cause)
+    message = getattr(arc, "message", None)
+    meta = {"horizon": horizon, "termination": value, "termination_message": message}
+    if value is None:
+        holds, detail = None, "the arc does not record why it stopped; every check covers [0, t_final] only"
+    elif value == "t_reached_end":
+        holds, detail = True, f"the arc reached its horizon (termination t_reached_end, t_final = {T:.10g})"
+    else:
+        holds = False
+        detail = (
+            f"the arc stopped early: termination {value} at t_final = {T:.10g} of the horizon "
+            f"{horizon:.10g}" + (f" ({message})" if message else "")
+            + "; every other check covers [0, t_final] only"
+        )
+    check = ConditionCheck(
+        "run.complete",
+        holds,
+        T,
+        horizon,
+        T - horizon,
+        ">=",
+        Evidence.MEASURED,
+        "hybrid time domain [0, T]",
+        detail,
+    )
+    return check, meta
+
+
 def _law_tau(law: Any, dt_max: float) -> float:
     rate = law.fastest_rate()
     return 1.0 / rate if rate > 0 else dt_max
@@ -389,6 +442,7 @@ def verify_arc(
     net = arc.network
     law = arc.law
     delta = float(arc.delta)
+    run_check, run_meta = _run_complete(arc)
     rule = arc.automaton.trigger
     paper_rule = arc.automaton.constant_trigger
     # |x_i - xs_i| stays below the rule's threshold: its largest value bounds the error term
@@ -411,7 +465,7 @@ def verify_arc(
     W = np.asarray(arc.weights(t), dtype=float)
     R = np.asarray(arc.weight_rates(t), dtype=float)
     t0 = lap("weights", t0)
-    checks: list[ConditionCheck] = []
+    checks: list[ConditionCheck] = [run_check]
     wmin, wmax = float(W.min()), float(W.max())
     excess = max(wmax - hi, lo - wmin, 0.0)
     checks.append(
@@ -479,7 +533,8 @@ def verify_arc(
 
     ub: UltimateBound | None = None
     traj: TrajectoryBoundCheck | None = None
-    if cert.holds and delta_eff is not None:
+    # a blown-up arc (|u| not finite) gives no finite error term: no bound is formed
+    if cert.holds and delta_eff is not None and math.isfinite(delta_eff):
         ub = ultimate_bound(net, cert, delta_eff, c1, e0=e0)
         traj = check_error_bound(net, ub, t, e, x - xs, cd, W)
     t0 = lap("bound", t0)
@@ -579,6 +634,7 @@ def verify_arc(
         "engine": getattr(arc, "engine", None),
         "Ts": Ts or None,
         "t_final": T,
+        **run_meta,
         "lo": lo,
         "hi": hi,
         "c1": c1,

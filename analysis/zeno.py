@@ -15,13 +15,17 @@ This module checks that statement on an event table:
   a violation is a simulator bug or a broken theorem and is reported as such;
 * the event rate over time and an accumulation-point test (runs of geometrically
   shrinking inter-event times whose projected limit lies in the horizon, or
-  inter-event times at the time resolution);
+  inter-event times at the time resolution). Where the bound ``delta / xi_i`` holds on
+  the arc and is positive, accumulation is excluded (at most ``t_final xi_i / delta``
+  events per node) and the heuristic's verdict is reported, not counted: the heuristic
+  decides only where no such bound holds (:func:`zeno_report`);
 * the conditioning of every event time from the slope ``x_i'`` at the crossing
   (time error ~ state error / ``|slope|``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -90,7 +94,8 @@ class AccumulationTest(ResultMixin):
     run_end_time : float
         Time of the last event of that run.
     ratio : float
-        Geometric-mean ratio ``tau_(k+1) / tau_k`` over the run.
+        Median ratio ``tau_(k+1) / tau_k`` over the last ``min_run`` inter-event times of
+        the run.
     projected_limit : float
         ``t_last + tau_last r / (1 - r)`` (``inf`` if ``r >= 1``).
     min_tau : float
@@ -145,10 +150,14 @@ def detect_accumulation(
     * suspected if an inter-event time is at the time resolution
       (``<= time_resolution * max(1, t)``);
     * suspected if the node's table *ends* with a run of at least ``min_run`` strictly
-      shrinking inter-event times, geometric ratio ``r <= max_ratio``, whose projected
-      limit ``t* = t_last + tau_last r / (1 - r)`` is where the arc stops
+      shrinking inter-event times, ratio ``r <= max_ratio``, whose projected limit
+      ``t* = t_last + tau_last r / (1 - r)`` is where the arc stops
       (``t_final <= t* + end_slack tau_last``): the signature of a simulation stalled at
-      an accumulation point;
+      an accumulation point. ``r`` is the *median* of the consecutive ratios
+      ``tau_(k+1) / tau_k`` over the last ``min_run`` inter-event times of the run (the
+      tail of the gap sequence): a geometric mean over the whole run telescopes to
+      ``(tau_last / tau_first)^(1 / (L - 1))`` and is set by one long first gap; the
+      median is not moved by one outlier gap;
     * a shrinking run followed by longer inter-event times (a node accelerating after a
       command switch, then slowing down) is reported but not suspected: the sequence
       did not accumulate.
@@ -176,10 +185,11 @@ def detect_accumulation(
         tail += 1
 
     def _fit(length: int, end: int) -> tuple[float, float]:
-        seg = tau[end - length + 1 : end + 1]
+        # median consecutive ratio over the tail of the run (robust to one outlier gap)
+        seg = tau[end - length + 1 : end + 1][-max(min_run, 2) :]
         if seg.size < 2:
             return math.nan, math.inf
-        r = float(np.exp(np.mean(np.log(seg[1:] / seg[:-1]))))
+        r = float(np.median(seg[1:] / seg[:-1]))
         lim = float(t[end] + seg[-1] * r / (1 - r)) if r < 1 else math.inf
         return r, lim
 
@@ -199,14 +209,22 @@ def detect_accumulation(
         )
     length, end = best
     ratio, limit = _fit(length, end)
-    if length >= 2:
+    if length >= 2 and end < tau.size - 1:
         reason = (
             f"longest shrinking run {length} (ratio {ratio:.3g}) ended at t = {t[end]:.6g} "
             "and was followed by longer inter-event times (transient, not accumulating)"
-            if end < tau.size - 1
-            else f"table ends with a shrinking run of {length} (ratio {ratio:.3g}) whose "
-            f"projected limit {limit:.6g} lies before the end of the arc: not accumulating"
         )
+    elif length >= 2:
+        head = f"table ends with a shrinking run of {length} (ratio {ratio:.3g})"
+        if length < min_run:
+            reason = f"{head}, shorter than {min_run}: not accumulating"
+        elif not ratio <= max_ratio:
+            reason = f"{head}, ratio above {max_ratio:g}: not geometric enough, not accumulating"
+        else:
+            reason = (
+                f"{head} whose projected limit {limit:.6g} lies before the end of the arc: "
+                "not accumulating"
+            )
     else:
         reason = "no run of shrinking inter-event times"
     return AccumulationTest(node, False, int(length), float(t[end]), ratio, limit, min_tau, reason)
@@ -251,8 +269,19 @@ class ZenoReport(ResultMixin):
         Inter-event times below ``bound_measured`` (must be 0).
     apriori_violations : ndarray of int, shape (n,)
     accumulation : list of AccumulationTest
+        Per node; where :attr:`accumulation_excluded`, no test is ``suspected`` and the
+        reason of a test the heuristic flagged says so.
     verdict : str
         ``"no Zeno"`` or ``"Zeno suspected"``.
+    accumulation_excluded : bool
+        Theorem 2's bound holds on the arc and is positive: every node with events has
+        every inter-event time ``>= delta / xi_i`` (no violation) with ``delta / xi_i``
+        finite and above the time resolution. Then node ``i`` has at most
+        ``t_final / (delta / xi_i)`` events, no accumulation point exists on the arc, and
+        the gap-ratio heuristic's projection of a limit point at or after ``t_final`` is
+        refuted by the same bound (which applies to every later interval while ``sup|u_i|``
+        stays bounded: certified when ``zeno.bound_apriori`` holds). The heuristic decides
+        only where no such bound holds.
     rate_edges, rate_counts : ndarray
         Event-rate histogram (all nodes), shapes (B+1,) and (B,).
     min_slope : ndarray, shape (n,)
@@ -290,6 +319,7 @@ class ZenoReport(ResultMixin):
     guard_tol: float
     taus: list
     event_times: list
+    accumulation_excluded: bool = False
 
     @property
     def zeno_suspected(self) -> bool:
@@ -300,6 +330,14 @@ class ZenoReport(ResultMixin):
         return self.event_times[i], np.minimum.accumulate(self.taus[i])
 
     def checks(self) -> list[ConditionCheck]:
+        """``zeno.bound_measured``, ``zeno.bound_apriori`` (when available),
+        ``zeno.accumulation`` and ``zeno.guard`` (when the table has ``x``).
+
+        ``zeno.accumulation`` holds where Theorem 2's positive bound holds on the arc
+        (:attr:`accumulation_excluded`: accumulation is then impossible, whatever the
+        gap-ratio heuristic projects); otherwise it holds unless the heuristic
+        (:func:`detect_accumulation`) suspects a node.
+        """
         out = []
         nviol = int(np.sum(self.violations))
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -373,6 +411,25 @@ class ZenoReport(ResultMixin):
             return "Zeno suspected: " + "; ".join(
                 f"node {a.node}: {a.reason}" for a in self.accumulation if a.suspected
             )
+        if self.accumulation_excluded:
+            has = self.counts > 0
+            flagged = [a.node for a in self.accumulation if a.reason.startswith("excluded")]
+            certified = bool(
+                np.all(np.isfinite(self.bound_apriori)) and int(np.sum(self.apriori_violations)) == 0
+            )
+            return (
+                "no Zeno: accumulation excluded by Theorem 2's bound: every inter-event time "
+                f">= delta/xi_i > 0 (smallest bound {float(np.min(self.bound_measured[has])):.4g} s, "
+                "zeno.bound_measured), so each node has finitely many events"
+                + (" (bound certified a priori, zeno.bound_apriori)" if certified else "")
+                + (
+                    f"; the gap-ratio heuristic, which only decides without such a bound, "
+                    f"flagged node(s) {', '.join(map(str, flagged))}"
+                    if flagged
+                    else ""
+                )
+                + f"; min inter-event time {float(np.min(self.min_tau)):.4g} s"
+            )
         return (
             "no Zeno: no accumulating run of inter-event times; min inter-event time "
             f"{float(np.min(self.min_tau)):.4g} s"
@@ -426,8 +483,16 @@ def zeno_report(
     rtol: float = 1e-9,
     min_run: int = 6,
     max_ratio: float = 0.9,
+    time_resolution: float = 1e-12,
 ) -> ZenoReport:
     """Inter-event statistics, Theorem 2's bound and accumulation evidence.
+
+    Accumulation rule: where Theorem 2's bound holds on the arc and is positive (every
+    inter-event time of every node with events is ``>= delta / xi_i``, with
+    ``delta / xi_i`` finite and above ``time_resolution max(1, t_final)``), accumulation is
+    excluded (:attr:`ZenoReport.accumulation_excluded`) and ``zeno.accumulation`` holds
+    whatever the gap-ratio heuristic says; otherwise the heuristic
+    (:func:`detect_accumulation`, fitted on the tail of each node's gap sequence) decides.
 
     Parameters
     ----------
@@ -456,6 +521,8 @@ def zeno_report(
         called for intervals that seem to violate the bound before they are reported.
     rate_bin : float, optional
         Width of the event-rate bins (default ``t_final / 200``).
+    min_run, max_ratio, time_resolution
+        Of :func:`detect_accumulation`.
     """
     t = np.asarray(times, dtype=float).ravel()
     nd = np.asarray(nodes, dtype=np.int64).ravel()
@@ -498,9 +565,35 @@ def zeno_report(
         ]
     )
     acc = [
-        detect_accumulation(ev_times[i], node=i, t_final=t_final, min_run=min_run, max_ratio=max_ratio)
+        detect_accumulation(
+            ev_times[i], node=i, t_final=t_final, min_run=min_run, max_ratio=max_ratio,
+            time_resolution=time_resolution,
+        )
         for i in range(n)
     ]
+    # Theorem 2 on the arc: a positive bound that every inter-event time respects
+    # excludes accumulation; the heuristic above only decides where it does not hold.
+    has = counts > 0
+    resolution = time_resolution * max(1.0, abs(float(t_final)))
+    excluded = bool(
+        has.any()
+        and np.all(violations[has] == 0)
+        and np.all(np.isfinite(bound[has]) & (bound[has] > resolution))
+    )
+    if excluded:
+        acc = [
+            dataclasses.replace(
+                a,
+                suspected=False,
+                reason=(
+                    f"excluded: every inter-event time >= delta/xi_i = {bound[a.node]:.4g} s > 0 "
+                    f"(Theorem 2, zeno.bound_measured); the gap-ratio heuristic alone: {a.reason}"
+                ),
+            )
+            if a.suspected
+            else a
+            for a in acc
+        ]
     suspected = any(a.suspected for a in acc)
     verdict = "Zeno suspected" if suspected else "no Zeno"
     width = rate_bin if rate_bin else t_final / 200.0
@@ -566,4 +659,5 @@ def zeno_report(
         guard_tol=float(guard_tol),
         taus=taus,
         event_times=ev_times,
+        accumulation_excluded=excluded,
     )

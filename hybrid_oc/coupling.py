@@ -431,8 +431,24 @@ class OrchestratedCoupling(CouplingLaw):
         object.__setattr__(self, "exclusion", bool(self.exclusion))
 
     def weight_box(self) -> tuple[float, float]:
-        lo = min(self.a_min, self.a0, self.gamma_low * self.a_max)
-        hi = max(self.a0, self.gamma_high * self.a_max)
+        """``(lo, hi)``: the interval every directed weight stays in for all time.
+
+        ``gamma`` starts at ``gamma_high`` and lags towards ``gamma_low`` or
+        ``gamma_high`` (``gamma_update_rule``), so it stays in ``[gamma_low, gamma_high]``;
+        the input ``rho`` of ``theta`` (``edge_weight_dynamics``) is ``a_min`` (idle) or
+        ``gamma a_max`` (active), so it stays in
+        ``{a_min} u [gamma_low a_max, gamma_high a_max]``; ``theta`` and ``a`` start at
+        ``a0`` and are first-order lags (``thetaij_dynamics``, ``aij_dynamics``), each
+        staying in the convex hull of its initial value and the range of its input. Hence
+
+        ``lo = min(a0, a_min, gamma_low a_max)``, ``hi = max(a0, a_min, gamma_high a_max)``.
+
+        Both ends count ``a_min``: with ``gamma_high a_max < a_min`` idle weights settle
+        at ``a_min`` above the active range, with ``a_min < gamma_low a_max`` below it.
+        The algebraic weights (Remarks 3, 4) copy or take maxima of such weights.
+        """
+        lo = min(self.a0, self.a_min, self.gamma_low * self.a_max)
+        hi = max(self.a0, self.a_min, self.gamma_high * self.a_max)
         return (lo, hi)
 
     def initial_weight(self) -> float:

@@ -241,29 +241,65 @@ def _dense_grid(arc: Any, n_points: int) -> np.ndarray:
     return np.union1d(np.linspace(0.0, arc.t_final, n_points), arc.jump_times)
 
 
+def _first_non_finite(values: np.ndarray, t: np.ndarray) -> tuple[float, int] | None:
+    """``(time, column)`` of the first non-finite entry of ``values`` (K, n), else ``None``."""
+    bad = ~np.isfinite(values)
+    if not bad.any():
+        return None
+    k, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
+    return float(t[k]), int(j)
+
+
+def _rule_of(arc: Any) -> TriggerRule | None:
+    """The broadcast rule the arc was simulated with (``arc.automaton.trigger``), if known."""
+    return getattr(getattr(arc, "automaton", None), "trigger", None)
+
+
+def _paper_rule(arc: Any) -> bool:
+    """Whether the arc runs the paper's ``|x_i - xs_i| >= delta`` (unknown: assumed)."""
+    aut = getattr(arc, "automaton", None)
+    return True if aut is None else bool(getattr(aut, "constant_trigger", True))
+
+
 def check_guard_invariant(arc: Any, *, n_points: int = 4000, tol: float = 1e-7) -> dict[str, float]:
     """``|x_i(t) - xs_i(t)| <= delta + tol`` on a dense grid (``outer_event_rule``).
 
     For the sampled engine the bound is ``delta + Ts max|u|`` (guards are only sampled).
+    A non-finite state fails (a NaN compares false with every bound).
     """
     t = _dense_grid(arc, n_points)
-    gap = np.abs(arc.x(t) - arc.xs(t))
+    gap = np.abs(np.asarray(arc.x(t), dtype=float) - np.asarray(arc.xs(t), dtype=float))
+    where = _first_non_finite(gap, t)
+    if where is not None:
+        raise AssertionError(f"|x_i - xs_i| is not finite at t = {where[0]!r}, node {where[1]}")
     bound = arc.delta + tol
     if arc.engine == "sampled":
-        bound += arc.options["Ts"] * float(np.max(np.abs(arc.u(t))))
+        u = np.abs(np.asarray(arc.u(t), dtype=float))
+        where = _first_non_finite(u, t)
+        if where is not None:
+            raise AssertionError(f"u_i is not finite at t = {where[0]!r}, node {where[1]}")
+        bound += arc.options["Ts"] * float(np.max(u))
     worst = np.unravel_index(np.argmax(gap), gap.shape)
     if gap[worst] > bound:
         raise AssertionError(
-            f"|x_i - xs_i| = {gap[worst]:.3e} > delta + tol = {bound:.3e} at t = {t[worst[0]]!r}, "
+            f"|x_i - xs_i| = {gap[worst]:.3e} > delta + tol = {bound:.3e} at t = {float(t[worst[0]])!r}, "
             f"node {worst[1]}"
         )
     return {"max_gap": float(gap[worst]), "bound": bound}
 
 
 def check_weight_box(arc: Any, *, n_points: int = 4000, tol: float = 1e-9) -> dict[str, float]:
-    """Every weight in ``[min(a_min, a0, gamma_low a_max), max(a0, gamma_high a_max)]``."""
+    """Every weight finite and in the law's box ``arc.law.weight_box()``.
+
+    For the orchestrated law ``[min(a0, a_min, gamma_low a_max), max(a0, a_min,
+    gamma_high a_max)]`` (:meth:`hybrid_oc.coupling.OrchestratedCoupling.weight_box`).
+    """
     lo, hi = arc.law.weight_box()
-    w = arc.weights(_dense_grid(arc, n_points))
+    t = _dense_grid(arc, n_points)
+    w = np.asarray(arc.weights(t), dtype=float)
+    where = _first_non_finite(w, t)
+    if where is not None:
+        raise AssertionError(f"weight a_e is not finite at t = {where[0]!r}, edge {where[1]}")
     wmin, wmax = float(w.min()), float(w.max())
     if wmin < lo - tol or wmax > hi + tol:
         raise AssertionError(f"weights leave the box [{lo}, {hi}]: observed [{wmin}, {wmax}]")
@@ -271,8 +307,14 @@ def check_weight_box(arc: Any, *, n_points: int = 4000, tol: float = 1e-9) -> di
 
 
 def check_event_times_increase(arc: Any) -> dict[str, float]:
-    """Per-node event times strictly increase; the table is time-ordered."""
+    """Event times are finite and in ``[0, t_final]``; per-node event times strictly
+    increase; the table is time-ordered."""
     ev = arc.events
+    if not np.all(np.isfinite(ev.time)):
+        k = int(np.flatnonzero(~np.isfinite(ev.time))[0])
+        raise AssertionError(f"event {k} has a time that is not finite: {ev.time[k]!r}")
+    if ev.time.size and (ev.time[0] < 0 or ev.time[-1] > arc.t_final * (1 + 1e-12)):
+        raise AssertionError(f"event times run outside [0, t_final = {arc.t_final!r}]")
     if np.any(np.diff(ev.time) < 0):
         k = int(np.flatnonzero(np.diff(ev.time) < 0)[0])
         raise AssertionError(f"event table not time-ordered at row {k}: {ev.time[k]} > {ev.time[k + 1]}")
@@ -288,21 +330,111 @@ def check_event_times_increase(arc: Any) -> dict[str, float]:
 
 
 def check_laplacian_rows(arc: Any, *, n_points: int = 200, tol: float = 1e-12) -> dict[str, float]:
-    """``L(t) 1 = 0`` along the arc (rows of the weighted Laplacian sum to zero)."""
+    """The arc's weights form a valid weighted graph and ``F(G(t))`` is built from them.
+
+    At ``n_points`` times on ``[0, t_final]``, with ``a = arc.weights(t)``:
+
+    * every directed weight is finite and ``>= 0``;
+    * the weights obey the law's algebraic rules (``arc.law.edge_roles``): Remark 3
+      and ``remark4="mirror"`` edges equal their reverse edge (``a_ij = a_ji``),
+      ``remark4="max"`` edges the largest weight of their neighbour;
+    * the closed-loop matrix of :mod:`hybrid_oc.closed_loop` (the one place ``F`` is
+      built; ``closed_loop_dense`` for ``n <= 200``, ``closed_loop_sparse`` beyond)
+      equals ``L + K D`` with ``L = D - A`` assembled here from the edge list (``A_ij = a_ij``,
+      ``D = diag(sum_j a_ij)``), :meth:`Network.laplacian` equals ``D - A``, and its rows
+      sum to zero (``L 1 = 0``).
+
+    Comparisons are relative to ``max(1, max_e a_e max_i deg_i)`` with ``tol``.
+    """
+    from hybrid_oc.closed_loop import closed_loop_dense, closed_loop_sparse
+
     net = arc.network
-    worst = 0.0
-    for tk in np.linspace(0.0, arc.t_final, n_points):
-        w = arc.weights(tk)
-        r = np.abs(net.laplacian(w) @ np.ones(net.n)).max()
-        worst = max(worst, float(r))
-    if worst > tol * max(1.0, arc.law.weight_box()[1] * net.degree.max()):
-        raise AssertionError(f"L(t) 1 != 0: max row sum {worst:.3e}")
-    return {"max_row_sum": worst}
+    n, src, dst, k = net.n, net.src, net.dst, net.k
+    ts = np.linspace(0.0, arc.t_final, n_points)
+    W = np.atleast_2d(np.asarray(arc.weights(ts), dtype=float))
+    if W.shape != (ts.size, net.m):
+        raise AssertionError(f"weights have shape {W.shape}, expected {(ts.size, net.m)}")
+    where = _first_non_finite(W, ts)
+    if where is not None:
+        raise AssertionError(f"weight a_e is not finite at t = {where[0]!r}, edge {where[1]}")
+    if W.min() < 0:
+        kk, e = np.unravel_index(int(np.argmin(W)), W.shape)
+        raise AssertionError(
+            f"negative weight a_e = {W[kk, e]:.6g} at t = {float(ts[kk])!r}, edge {e} "
+            f"({int(src[e])} -> {int(dst[e])})"
+        )
+    scale = max(1.0, float(W.max()) * float(np.max(net.degree)))
+    law = getattr(arc, "law", None)
+    role_err = 0.0
+    if law is not None and hasattr(law, "edge_roles"):
+        roles = law.edge_roles(net)
+        if roles.algebraic:
+            diff = np.abs(roles.effective(W) - W)
+            kk, e = np.unravel_index(int(np.argmax(diff)), diff.shape)
+            role_err = float(diff[kk, e])
+            if role_err > tol * scale:
+                kind = "mirror (a_ij = a_ji)" if e in set(roles.mirror.tolist()) else "max"
+                raise AssertionError(
+                    f"edge {e} ({int(src[e])} -> {int(dst[e])}) breaks its algebraic {kind} rule at "
+                    f"t = {float(ts[kk])!r}: a_e = {W[kk, e]:.9g}, rule gives {roles.effective(W[kk])[e]:.9g}"
+                )
+    import scipy.sparse as sps
+
+    def _max_abs(M: Any) -> tuple[float, int]:
+        """Largest ``|entry|`` of a dense or sparse matrix and its row."""
+        if sps.issparse(M):
+            M = sps.coo_matrix(M)
+            if M.nnz == 0:
+                return 0.0, 0
+            j = int(np.argmax(np.abs(M.data)))
+            return float(abs(M.data[j])), int(M.row[j])
+        i, _ = np.unravel_index(int(np.argmax(np.abs(M))), M.shape)
+        return float(np.max(np.abs(M))), int(i)
+
+    dense = n <= 200
+    worst_F = worst_L = worst_row = 0.0
+    for kk, tk in enumerate(ts):
+        w = W[kk]
+        # the reference, assembled here from the edge list: A_ij = a_ij, D = diag(row sums)
+        A = sps.csr_matrix((w, (src, dst)), shape=(n, n))  # duplicates would be summed
+        d = np.asarray(A.sum(axis=1)).ravel()
+        L_ref = sps.diags(d) - A
+        F_ref = L_ref + sps.diags(k * d)
+        if dense:
+            F_lib = closed_loop_dense(net, w)
+            errF, i = _max_abs(F_lib - F_ref.toarray())
+        else:
+            errF, i = _max_abs(closed_loop_sparse(net, w) - F_ref)
+        L_lib = net.laplacian(w)
+        errL, _ = _max_abs(L_lib - L_ref)
+        row = float(np.max(np.abs(L_lib @ np.ones(n))))
+        worst_F, worst_L, worst_row = max(worst_F, errF), max(worst_L, errL), max(worst_row, row)
+        if max(errF, errL, row) > tol * scale:
+            raise AssertionError(
+                f"at t = {float(tk)!r}: |F - (D - A + K D)| = {errF:.3e} (row {i}), "
+                f"|L - (D - A)| = {errL:.3e}, max |L 1| = {row:.3e} (tolerance {tol * scale:.3e})"
+            )
+    return {
+        "max_row_sum": worst_row,
+        "max_F_error": worst_F,
+        "max_L_error": worst_L,
+        "max_role_error": role_err,
+        "min_weight": float(W.min()),
+    }
+
+
+def _sample_grid(arc: Any) -> np.ndarray:
+    """The sampled engine's sample instants ``t_k = k Ts`` (``k = 0..M``) of an arc."""
+    traj = getattr(arc, "trajectory", None)
+    if getattr(traj, "kind", None) == "grid":
+        return np.asarray(traj.t, dtype=float)
+    Ts = float(arc.options["Ts"])
+    return np.arange(int(round(arc.t_final / Ts)) + 1) * Ts
 
 
 def check_trigger_invariant(
-    arc: Any, rule: Any, *, eta: Any = None, n_points: int = 4000, tol: float = 1e-9
-) -> dict[str, float]:
+    arc: Any, rule: Any = None, *, eta: Any = None, n_points: int = 4000, tol: float = 1e-9
+) -> dict[str, Any]:
     """A broadcast rule's own invariant between broadcasts, and its guard at the events.
 
     With ``e = x - xs``, ``z`` from the broadcasts (:func:`hybrid_oc.trigger.disagreement`)
@@ -314,74 +446,171 @@ def check_trigger_invariant(
     * at every event, just before it: the broadcasting node's ``guard >= -tol`` (its
       condition was due: a crossing, or a threshold lowered by a simultaneous jump).
 
-    ``arc`` needs ``network``, ``t_final``, ``events``, ``x(t)``, ``xs(t, side)``, ``c(t)``
-    and, for the dynamic rule, ``eta(t)`` (or pass ``eta``, a callable). For a sampled
-    arc the guard may overshoot by ``Ts max|u|`` (static rules).
+    **Sampled arcs.** The sampled engine tests the guard only at its samples
+    ``t_k = k Ts``, with the broadcasts in force before that sample's jump; a node whose
+    threshold is lowered by a neighbour's broadcast at ``t_k`` fires one sample late
+    (docs/sampled-scheme.md). Between samples the guard may therefore exceed ``0`` by the
+    drift ``|x_i(t) - x_i(t_k)| <= Ts |u_i|`` plus the fall of the threshold since the
+    test at ``t_k``. The grid check of a sampled arc evaluates the guard as the engine
+    tested it: at the last sample ``t_k <= t``, with the broadcasts before ``t_k``'s jump,
+    ``c(t_k)``, ``eta(t_k)`` and ``|e_i|`` reduced by that drift (``|e_i(t_k^+)| >=
+    |e_i(t)| - |x_i(t) - x_i(t_k)|``, ``xs`` being constant between samples). The
+    allowance used (raw guard minus the checked one) is returned as ``"allowance"``.
+
+    **Dynamic rule.** The invariant between broadcasts needs ``eta(t)`` (``arc.eta`` or the
+    ``eta`` argument, a callable ``eta(t) -> (K, n)``). A :class:`~hybrid_oc.result.HybridArc`
+    keeps ``eta_i`` only at its events (``events.internal``): then only the event checks
+    run, with that column, and ``"skipped"`` in the result says what was not checked; with
+    neither, nothing is checked and ``"skipped"`` says why. Static rules never skip
+    (``"skipped"`` is ``None``).
+
+    Parameters
+    ----------
+    arc : HybridArc or compatible
+        Needs ``network``, ``t_final``, ``events``, ``x(t)``, ``xs(t, side)``, ``c(t)``;
+        ``jump``/``x`` columns of the events for cascades; ``engine``, ``options["Ts"]``
+        for a sampled arc.
+    rule : TriggerRule or dict, optional
+        Default: the arc's own rule (``arc.automaton.trigger``).
     """
+    if rule is None:
+        rule = _rule_of(arc)
+        if rule is None:
+            raise ValueError("check_trigger_invariant needs `rule`: the arc does not carry its broadcast rule.")
     rule = trigger_from_dict(rule)
     if not isinstance(rule, TriggerRule):  # pragma: no cover
         raise TypeError(rule)
     net = arc.network
+    ev = arc.events
+    ev_t = np.asarray(ev.time, dtype=float)
+    ev_n = np.asarray(ev.node, dtype=np.int64)
     eta_fn = eta if eta is not None else getattr(arc, "eta", None)
-    if rule.n_internal and not callable(eta_fn):
-        raise ValueError("the dynamic rule's invariant needs `eta(t)` (arc.eta or the `eta` argument).")
-    t = np.union1d(np.linspace(0.0, arc.t_final, n_points), np.asarray(arc.events.time, dtype=float))
-
-    def state(tt: np.ndarray, side: str) -> tuple[np.ndarray, ...]:
-        x = np.atleast_2d(arc.x(tt))
-        xs = np.atleast_2d(arc.xs(tt, side=side))
-        c = np.asarray(arc.c(tt), dtype=float).reshape(-1)
-        z_abs = np.abs(disagreement(net, xs, c)) if rule.uses_disagreement else None
-        et = np.atleast_2d(eta_fn(tt)) if rule.n_internal else None
-        return x - xs, z_abs, et
-
-    e, z_abs, et = state(t, "right")
-    g = rule.guard(t[:, None], e, z_abs, et)
-    bound = tol
-    if getattr(arc, "engine", None) == "sampled" and not rule.n_internal:
-        bound += arc.options["Ts"] * float(np.max(np.abs(arc.u(t))))
-    worst = np.unravel_index(np.argmax(g), g.shape)
-    if g[worst] > bound:
-        raise AssertionError(
-            f"{rule.label()}: guard = {g[worst]:.3e} > {bound:.3e} between broadcasts at "
-            f"t = {t[worst[0]]!r}, node {worst[1]}"
+    if eta_fn is not None and not callable(eta_fn):
+        raise TypeError(f"`eta` must be a callable eta(t) -> (K, n) (got {type(eta_fn).__name__}).")
+    ev_eta = getattr(ev, "internal", None) if rule.n_internal else None
+    sampled = getattr(arc, "engine", None) == "sampled"
+    result: dict[str, Any] = {
+        "max_guard": math.nan,
+        "bound": tol,
+        "allowance": 0.0,
+        "min_eta": math.inf,
+        "min_guard_at_events": math.inf,
+        "skipped": None,
+    }
+    between = True
+    if rule.n_internal and eta_fn is None:
+        between = False
+        if ev_eta is None:
+            result["skipped"] = (
+                f"{rule.label()}: not checked: the dynamic rule's guard needs eta(t), and the arc "
+                "keeps no eta (no callable arc.eta, no events.internal column); pass `eta=`"
+            )
+            return result
+        result["skipped"] = (
+            f"{rule.label()}: the invariant between broadcasts is not checked: it needs eta(t), "
+            "and the arc keeps eta_i only at its events (events.internal); the event checks ran"
         )
-    eta_min = float(np.min(et)) if et is not None and et.size else math.inf
-    if eta_min < -tol:
-        raise AssertionError(f"{rule.label()}: eta = {eta_min:.3e} < 0")
-    ev_t = np.asarray(arc.events.time, dtype=float)
-    ev_n = np.asarray(arc.events.node, dtype=np.int64)
-    due = math.inf
+
+    def zabs(xs: np.ndarray, c: Any) -> np.ndarray | None:
+        if not rule.uses_disagreement:
+            return None
+        return np.abs(disagreement(net, xs, np.asarray(c, dtype=float).reshape(-1)))
+
+    if between:
+        t = np.union1d(np.linspace(0.0, arc.t_final, n_points), ev_t)
+        x = np.atleast_2d(arc.x(t))
+        e = x - np.atleast_2d(arc.xs(t, side="right"))
+        where = _first_non_finite(e, t)
+        if where is not None:
+            raise AssertionError(f"{rule.label()}: x_i - xs_i is not finite at t = {where[0]!r}, node {where[1]}")
+        et = np.atleast_2d(eta_fn(t)) if rule.n_internal else None
+        g_raw = rule.guard(t[:, None], e, zabs(np.atleast_2d(arc.xs(t, side="right")), arc.c(t)), et)
+        if sampled:
+            grid = _sample_grid(arc)
+            kk = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, max(grid.size - 2, 0))
+            tk = grid[kk]
+            drift = np.abs(x - np.atleast_2d(arc.x(tk)))
+            e_chk = np.maximum(np.abs(e) - drift, 0.0)
+            et_k = np.atleast_2d(eta_fn(tk)) if rule.n_internal else None
+            z_k = zabs(np.atleast_2d(arc.xs(tk, side="left")), arc.c(tk))
+            g = rule.guard(tk[:, None], e_chk, z_k, et_k)
+            result["allowance"] = float(np.max(g_raw - g)) if g.size else 0.0
+        else:
+            g = g_raw
+        where = _first_non_finite(g, t)
+        if where is not None:
+            raise AssertionError(f"{rule.label()}: guard is not finite at t = {where[0]!r}, node {where[1]}")
+        worst = np.unravel_index(np.argmax(g), g.shape)
+        result["max_guard"] = float(g[worst])
+        result["max_guard_raw"] = float(np.max(g_raw))
+        if g[worst] > tol:
+            how = (
+                " (as the sampled engine tested it at the preceding sample, drift allowed)"
+                if sampled
+                else ""
+            )
+            raise AssertionError(
+                f"{rule.label()}: guard = {g[worst]:.3e} > {tol:.3e} between broadcasts{how} at "
+                f"t = {float(t[worst[0]])!r}, node {worst[1]}"
+            )
+        if et is not None and et.size:
+            result["min_eta"] = float(np.min(et))
     if ev_t.size:
         order = np.argsort(ev_t, kind="stable")
-        el, zl, etl = state(ev_t[order], "left")
-        gl = rule.guard(ev_t[order][:, None], el, zl, etl)[np.arange(ev_t.size), ev_n[order]]
-        # A node that fired in a cascade at one instant saw the broadcasts of the
-        # earlier jumps at that instant.
+        te, ne = ev_t[order], ev_n[order]
+        rows = np.arange(te.size)
+        xs_l = np.atleast_2d(arc.xs(te, side="left"))
+        el = np.atleast_2d(arc.x(te)) - xs_l
+        where = _first_non_finite(el, te)
+        if where is not None:
+            raise AssertionError(f"{rule.label()}: x_i - xs_i is not finite at t = {where[0]!r}, node {where[1]}")
+        z_row = None
         if rule.uses_disagreement:
-            xs_l = np.atleast_2d(arc.xs(ev_t[order], side="left"))
-            ev = arc.events
-            xf = broadcasts_in_force(
-                ev_t[order], ev_n[order], np.asarray(ev.jump)[order], np.asarray(ev.x)[order], xs_l
+            # A node that fired in a cascade at one instant saw the broadcasts of the
+            # earlier jumps at that instant.
+            xf = broadcasts_in_force(te, ne, np.asarray(ev.jump)[order], np.asarray(ev.x)[order], xs_l)
+            z_row = zabs(xf, arc.c(te))[rows, ne]
+        eta_row = None
+        if rule.n_internal:
+            eta_row = (
+                np.atleast_2d(eta_fn(te))[rows, ne] if eta_fn is not None else np.asarray(ev_eta, dtype=float)[order]
             )
-            c = np.asarray(arc.c(ev_t[order]), dtype=float).reshape(-1)
-            zf = np.abs(disagreement(net, xf, c))
-            gl = rule.guard(ev_t[order][:, None], el, zf, etl)[np.arange(ev_t.size), ev_n[order]]
+            if not np.all(np.isfinite(eta_row)):
+                raise AssertionError(f"{rule.label()}: eta is not finite at an event")
+            result["min_eta"] = min(result["min_eta"], float(np.min(eta_row)))
+        gl = rule.guard(te, el[rows, ne], z_row, eta_row)
         k = int(np.argmin(gl))
         due = float(gl[k])
-        if due < -max(tol, 1e-9 * max(1.0, float(np.max(np.abs(el))))):
+        result["min_guard_at_events"] = due
+        if not math.isfinite(due) or due < -max(tol, 1e-9 * max(1.0, float(np.max(np.abs(el))))):
             raise AssertionError(
-                f"{rule.label()}: node {int(ev_n[order][k])} broadcast at t = {ev_t[order][k]!r} "
+                f"{rule.label()}: node {int(ne[k])} broadcast at t = {float(te[k])!r} "
                 f"with guard {due:.3e} < 0 (too early)"
             )
-    return {"max_guard": float(g[worst]), "bound": bound, "min_eta": eta_min, "min_guard_at_events": due}
+    if result["min_eta"] < -tol:
+        raise AssertionError(f"{rule.label()}: eta = {result['min_eta']:.3e} < 0")
+    return result
 
 
-def check_invariants(arc: Any, **kw: Any) -> dict[str, dict[str, float]]:
-    """Run every check above; returns their measured margins."""
-    return {
-        "guard": check_guard_invariant(arc, **kw),
-        "weights": check_weight_box(arc),
-        "events": check_event_times_increase(arc),
-        "laplacian": check_laplacian_rows(arc),
-    }
+def check_invariants(arc: Any, **kw: Any) -> dict[str, dict[str, Any]]:
+    """Run every check above; returns their measured margins.
+
+    ``kw`` (``n_points``, ``tol``) go to :func:`check_guard_invariant` and
+    :func:`check_trigger_invariant`. The guard ``|x_i - xs_i| <= delta`` runs for the
+    paper's rule (or an arc that does not say which rule it ran); the arc's own rule
+    (``arc.automaton.trigger``) is checked by :func:`check_trigger_invariant`: between
+    broadcasts, and at every event that its guard was due (an event moved earlier, or
+    ``xs`` after a jump shifted, fails there), with the sampled engine's allowance on a
+    sampled arc. For the dynamic rule without ``eta(t)`` only its event checks run (the
+    result's ``"skipped"`` says so).
+    """
+    out: dict[str, dict[str, Any]] = {}
+    if _paper_rule(arc):
+        out["guard"] = check_guard_invariant(arc, **kw)
+    out["weights"] = check_weight_box(arc)
+    out["events"] = check_event_times_increase(arc)
+    out["laplacian"] = check_laplacian_rows(arc)
+    rule = _rule_of(arc)
+    if rule is not None:
+        out["trigger"] = check_trigger_invariant(arc, rule, **{"tol": 1e-7, **kw})
+    return out

@@ -339,3 +339,28 @@ def test_run_restores_the_signal_handlers(tmp_path, capsys):
     before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     assert _run(["run", "ex1-setc-a1", "--horizon", "1", "--no-plot", "--out", str(tmp_path / "o")], capsys)[0] == 0
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_event_order_check_fails_on_a_non_finite_event_time():
+    import dataclasses
+
+    from hybrid_oc.testing import check_event_times_increase
+
+    arc = hoc.simulate("ex1-petc-0.2-3", horizon=2.0)
+    t = arc.events.time.copy()
+    t[3] = np.nan
+    bad = dataclasses.replace(arc, events=dataclasses.replace(arc.events, time=t))
+    with pytest.raises(AssertionError, match="not finite"):
+        check_event_times_increase(bad)
+    assert check_event_times_increase(arc)["min_inter_event"] > 0
+
+
+def test_verify_reports_a_blown_up_run_instead_of_failing(tmp_path, capsys):
+    """A sampled run that diverges (Ts too large for the filters): verify says so, exit 3."""
+    out = tmp_path / "v"
+    with np.errstate(all="ignore"):
+        rc, stdout, err = _run(["verify", "ex2-petc-0.3-18", "--engine", "sampled", "--Ts", "0.005",
+                                "--no-plot", "--out", str(out)], capsys)  # fmt: skip
+    assert rc == 3, err
+    doc = json.loads((out / "verify.json").read_text())
+    assert doc["summary"]["termination"] == "state_not_finite" and doc["summary"]["complete"] is False
