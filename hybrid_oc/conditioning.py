@@ -13,11 +13,13 @@ Error model (per event ``k`` of node ``i`` with broadcast value ``x_k`` and slop
 ``s_k = d/dt (x_i - xs_i)`` just before the jump, the conditioning of the guard
 ``|x_i - xs_i| = delta`` of ``outer_event_rule``):
 
-* ``continuous``: state error ``err_k = 30 (rtol max(|x_k|, 1) + atol)``
+* ``continuous``: state error ``err_k = 300 (rtol max(|x_k|, 1) + atol)``
   (:data:`CONTINUOUS_ERROR_FACTOR`). The factor is a safety margin over the measured
-  global error: against the exact engine the event times of Examples 1-2 at the default
-  tolerances (rtol 1e-12, atol 1e-14; the weights in closed form) have
-  ``|dt| |s| <= 13.6 (rtol max(|x|, 1) + atol)`` (Example 1 PETC [0.2, 3]);
+  global error: at the default tolerances (rtol 1e-12, atol 1e-14; the weights in closed
+  form) the event times of Examples 1-2 have ``|dt| |s| <= 13.6 (rtol max(|x|, 1) + atol)``
+  against the exact engine, and those of random 6-node PETC networks over 3 s up to 135
+  times against an independent reference integrated at rtol 1e-14 (the exact engine
+  agreed with it to 1e-12 s);
 * ``exact``: ``err_k = 64 eps max(1, |x_k|)`` (a few ulp of the state scale,
   ``eps = 2.2e-16``), the closed forms being evaluated in floating point;
 * ``sampled``: ``err_k = 64 eps max(1, |x_k|)`` as well (the Euler recursion is
@@ -132,9 +134,10 @@ def separated_prefix(time: Any, node: Any, gap: float = 1e-9) -> int:
 
 
 #: Safety factor on the continuous engine's tolerance model (see the module docstring):
-#: the largest |dt| |slope| / (rtol max(|x|,1) + atol) measured against the exact engine
-#: is 13.6 (Example 1 PETC [0.2, 3], default tolerances), so 30 leaves a margin of 2.
-CONTINUOUS_ERROR_FACTOR = 30.0
+#: the largest |dt| |slope| / (rtol max(|x|,1) + atol) measured against an independent
+#: high-accuracy reference is 13.6 on Examples 1-2 and 135 on random 6-node PETC networks
+#: over 3 s (the global error grows with the number of events), so 300 leaves a margin of 2.
+CONTINUOUS_ERROR_FACTOR = 300.0
 #: Default safety factor on the time uncertainties when looking for near ties.
 DEFAULT_SAFETY = 10.0
 _ULP_FACTOR = 64.0
