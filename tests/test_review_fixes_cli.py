@@ -359,7 +359,7 @@ def test_verify_reports_a_blown_up_run_instead_of_failing(tmp_path, capsys):
     """A sampled run that diverges (Ts too large for the filters): verify says so, exit 3."""
     out = tmp_path / "v"
     with np.errstate(all="ignore"):
-        rc, stdout, err = _run(["verify", "ex2-petc-0.3-18", "--engine", "sampled", "--Ts", "0.005",
+        rc, _, err = _run(["verify", "ex2-petc-0.3-18", "--engine", "sampled", "--Ts", "0.005",
                                 "--no-plot", "--out", str(out)], capsys)  # fmt: skip
     assert rc == 3, err
     doc = json.loads((out / "verify.json").read_text())
