@@ -549,7 +549,11 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "scenario") -> Sce
 
 
 def read_text_file(path: Path, *, what: str, error: type[ConfigError] = ConfigError) -> str:
-    """The UTF-8 text of ``path``; unreadable and non-UTF-8 files raise ``error`` naming the file."""
+    """The UTF-8 text of ``path``; unreadable and non-UTF-8 files raise ``error`` naming the
+    file, and so do files that are not regular (a FIFO or a device would block or never end)."""
+    if path.exists() and not path.is_file():
+        kind = "a directory" if path.is_dir() else "not a regular file (a pipe, socket or device)"
+        raise error(f"{what} {str(path)!r} is {kind}.")
     try:
         data = path.read_bytes()
     except OSError as exc:

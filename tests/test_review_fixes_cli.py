@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -364,3 +365,51 @@ def test_verify_reports_a_blown_up_run_instead_of_failing(tmp_path, capsys):
     assert rc == 3, err
     doc = json.loads((out / "verify.json").read_text())
     assert doc["summary"]["termination"] == "state_not_finite" and doc["summary"]["complete"] is False
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
+def test_a_fifo_as_scenario_file_is_refused_instead_of_blocking(tmp_path, capsys):
+    fifo = tmp_path / "spec.toml"
+    os.mkfifo(fifo)
+    rc, _, err = _run(["run", str(fifo), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "not a regular file" in err
+
+
+@pytest.mark.parametrize(
+    "command",
+    [FilteredSquareWave(), hoc.Sinusoid(period=7.0), hoc.command.SmoothStep(start_level=0.0, end_level=1.0,
+                                                                          t_start=20.0, duration=30.0)],
+    ids=["square", "sinusoid", "smooth_step"],
+)
+def test_command_samples_in_blocks_are_the_whole_horizon_values(command):
+    """The sampled engine evaluates the command block by block (a run that stops early
+    evaluates only what it used); every entry equals the whole-horizon evaluation."""
+    from hybrid_oc.engines.sampled import _CHUNK, _GL, _command_samples, _CommandSamples
+
+    Ts = 1e-3
+    tk = np.arange(2 * _CHUNK + 1234 + 1) * Ts
+    cs = _CommandSamples(command, tk, Ts, at_samples=True)
+    for stop in (1, 5, _CHUNK + 3, tk.size - 1):
+        cs.upto(stop)
+    assert cs.filled == tk.size - 1
+    np.testing.assert_array_equal(cs.gl0, command.value(tk[:-1] + _GL[0] * Ts))
+    np.testing.assert_array_equal(cs.gl1, command.value(tk[:-1] + _GL[1] * Ts))
+    np.testing.assert_array_equal(cs.at_tk, _command_samples(command, tk))
+
+
+def test_a_sampled_run_that_stops_early_evaluates_only_its_own_samples():
+    from hybrid_oc.engines.sampled import _CHUNK
+
+    seen = []
+
+    def value(t):
+        seen.append(np.size(t))
+        return np.sin(np.asarray(t, dtype=float))
+
+    cmd = hoc.command.CallableCommand(value=value, derivative=np.cos, value_bound=1.0, derivative_bound=1.0)
+    sc = hoc.get_scenario("ex1-setc-a1")
+    aut = hoc.HybridAutomaton(sc.network, cmd, sc.coupling, sc.delta)
+    arc = simulate_sampled(aut, sc.x0, 10000.0, options=SampledOptions(max_events=10))
+    assert arc.termination is TerminationCause.EVENT_BUDGET_EXHAUSTED and arc.t_final < 1.0
+    # one block of samples (of 10^7 in the horizon), not the whole horizon
+    assert 0 < sum(n for n in seen if n > 1) <= 3 * _CHUNK

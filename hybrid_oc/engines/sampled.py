@@ -163,9 +163,7 @@ def simulate_sampled(
     aut = automaton
     y, disc0 = aut.initial_state(x0, rtol=tie_rtol(opts.tie_reading))
     tk = np.arange(M + 1) * Ts
-    # Two-point Gauss-Legendre nodes per sample interval for int (xs - c)^2.
-    gl = (0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))
-    c_gl = np.column_stack([aut.command.value(tk[:-1] + g * Ts) for g in gl])
+    c_gl = _CommandSamples(aut.command, tk, Ts, at_samples=loop is _loop_compiled)
     start_wall = _time.perf_counter()
     k_end, y, Y, events, sq_err, effort, cause, message = loop(aut, y, disc0.thaw(), tk, c_gl, opts, progress)
     Y[k_end] = y
@@ -261,7 +259,9 @@ def _loop_python(aut, y, disc, tk, c_gl, opts, progress):
                 eta = eta + Ts * rule.internal_rates(t, e, z_abs, eta)
             u = dy[:n]
             effort += Ts * float(u @ u)
-            sq_err += 0.5 * Ts * ((disc.xs - c_gl[k, 0]) ** 2 + (disc.xs - c_gl[k, 1]) ** 2)
+            if k >= c_gl.filled:
+                c_gl.upto(k + 1)
+            sq_err += 0.5 * Ts * ((disc.xs - c_gl.gl0[k]) ** 2 + (disc.xs - c_gl.gl1[k]) ** 2)
             y = y + Ts * dy
             if not np.all(np.isfinite(y)):
                 cause, message = _not_finite(t, Ts)
@@ -278,6 +278,38 @@ def _loop_python(aut, y, disc, tk, c_gl, opts, progress):
                     k_end = k + 1
                     break
     return k_end, y, Y, events.table(), sq_err, effort, cause, message
+
+
+#: Two-point Gauss-Legendre nodes per sample interval for ``int (xs - c)^2``.
+_GL = (0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))
+
+
+class _CommandSamples:
+    """The command at the Gauss-Legendre nodes of each sample interval (``gl0``, ``gl1``)
+    and, for the compiled loop, at the samples themselves (``at_tk``), evaluated block by
+    block (at least :data:`_CHUNK` samples) as the run reaches them: a run that stops
+    early evaluates, and touches the memory of, only what it used. Each entry is the
+    same number as evaluated over the whole horizon at once (the commands are
+    elementwise in ``t``)."""
+
+    def __init__(self, command: Any, tk: np.ndarray, Ts: float, *, at_samples: bool) -> None:
+        self.command, self.tk, self.Ts = command, tk, Ts
+        self.M = tk.size - 1
+        self.gl0, self.gl1 = np.empty(self.M), np.empty(self.M)  # pages committed when filled
+        self.at_tk = np.empty(self.M) if at_samples else None
+        self.filled = 0
+
+    def upto(self, stop: int) -> None:
+        """Fill every sample ``k < stop`` (and the rest of its block)."""
+        if stop <= self.filled:
+            return
+        lo, hi = self.filled, min(self.M, max(stop, self.filled + _CHUNK))
+        t = self.tk[lo:hi]
+        self.gl0[lo:hi] = self.command.value(t + _GL[0] * self.Ts)
+        self.gl1[lo:hi] = self.command.value(t + _GL[1] * self.Ts)
+        if self.at_tk is not None:
+            self.at_tk[lo:hi] = _command_samples(self.command, self.tk[lo : hi + 1])
+        self.filled = hi
 
 
 def _command_samples(command: Any, tk: np.ndarray) -> np.ndarray:
@@ -314,8 +346,7 @@ def _loop_compiled(aut, y, disc, tk, c_gl, opts, progress):
     thr_d, thr_e, has_eps = jump_map_thresholds(law, aut.delta, tie_rtol(opts.tie_reading))
     y = _f64(y)
     Y = np.empty((M + 1, aut.size))
-    c_tk = _command_samples(aut.command, tk)
-    c_gl0, c_gl1 = _f64(c_gl[:, 0]), _f64(c_gl[:, 1])
+    c_tk, c_gl0, c_gl1 = c_gl.at_tk, c_gl.gl0, c_gl.gl1  # filled up to each batch's end below
     graph = (_i64(net.indptr), _i64(net.src), _i64(net.dst), _i64(net.rev), _f64(net.k),
              _i64(roles.mirror), _i64(roles.maxrule), _f64(seg.own))  # fmt: skip
     lawp = (dynamic_law, float(nz1), float(nz2), float(npsi), float(a_max), float(a_min),
@@ -345,6 +376,7 @@ def _loop_compiled(aut, y, disc, tk, c_gl, opts, progress):
         else:  # the Python loop calls progress after sample p with p % 1000 == 0
             p = -(-k // 1000) * 1000
             stop = min(M, p + 1)
+        c_gl.upto(stop)
         status, k_next, n_ev, n_jumps, effort = sk.run_samples(
             k, stop, tk, c_tk, c_gl0, c_gl1, Ts, 0.5 * Ts, aut.delta, y, Y,
             *graph, *lawp, *dstate, rel, rg, ri, gt, sq_err, effort, n_jumps, n_ev, opts.max_events,
