@@ -413,3 +413,16 @@ def test_a_sampled_run_that_stops_early_evaluates_only_its_own_samples():
     assert arc.termination is TerminationCause.EVENT_BUDGET_EXHAUSTED and arc.t_final < 1.0
     # one block of samples (of 10^7 in the horizon), not the whole horizon
     assert 0 < sum(n for n in seen if n > 1) <= 3 * _CHUNK
+
+
+def test_a_progress_callback_can_stop_the_precise_engine():
+    from hybrid_oc.engines.precise import simulate_precise
+
+    sc = hoc.get_scenario("ex1-setc-a1")
+    aut = sc.automaton()
+    full = simulate_precise(aut, sc.x0, 3.0)
+    part = simulate_precise(aut, sc.x0, 3.0, progress=_stopper(1.5))
+    assert part.termination is TerminationCause.INTERRUPTED and 1.5 < part.t_final < 3.0
+    k = len(part.events)
+    assert 0 < k < len(full.events)
+    np.testing.assert_array_equal(part.events.time, full.events.time[:k])
