@@ -332,6 +332,24 @@ def _exit_code_of(exc: BaseException | int | None) -> int:
     return 128 + signum if isinstance(signum, int) else EXIT_INTERRUPTED
 
 
+def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt behind ``exc``: a signal handled while compiled (numba) code returns
+    reaches Python as ``SystemError(... returned a result with an exception set)`` whose
+    cause is the handler's exception."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
+def _raise_if_interrupt(exc: BaseException) -> None:
+    intr = _interrupt_in(exc)
+    if intr is not None:
+        raise intr from None
+
+
 class _SignalStop:
     """SIGINT/SIGTERM for ``run`` and ``verify``: during a simulation the first one asks
     the engine to stop at its next progress report, keeping the arc so far (the progress
@@ -570,6 +588,11 @@ def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None)
             raise
         return None, time.perf_counter() - t0, ("bad_input", str(exc), EXIT_BAD_INPUT)
     except Exception as exc:  # an engine bug: still a result.json that says so
+        intr = _interrupt_in(exc)
+        if intr is not None:  # a second signal while compiled code ran
+            final = "interrupted"
+            msg = f"Interrupted at t = {prog.t!r} ({prog.events} events), aborted at once: no arc."
+            return None, time.perf_counter() - t0, ("interrupted", msg, _exit_code_of(intr))
         final = f"error: {exc}"
         _debug_traceback()
         msg = f"{type(exc).__name__}: {exc}"
@@ -745,6 +768,7 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
         if bad and not reason:
             notes.append(f"metrics not finite: {', '.join(bad)}")
     except Exception as exc:
+        _raise_if_interrupt(exc)
         notes.append(f"metrics not computed: {type(exc).__name__}: {exc}")
     code = state["code"]
     doc = result_document(sc, arc, metrics, wall)
@@ -756,6 +780,7 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
         cond = assess(arc)
         doc["conditioning"] = cond.to_dict()
     except Exception as exc:
+        _raise_if_interrupt(exc)
         notes.append(f"conditioning not assessed: {type(exc).__name__}: {exc}")
     doc["notes"] = notes
     doc["exit_code"] = code if not notes else (code or EXIT_POSTPROCESS)
@@ -765,6 +790,7 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
         arc.save(out / "arc.npz")
         wrote.append(out / "arc.npz")
     except Exception as exc:
+        _raise_if_interrupt(exc)
         notes.append(f"arc.npz not written: {type(exc).__name__}: {exc}")
     if args.no_plot:
         notes.append("figure not drawn (--no-plot)")
@@ -777,6 +803,7 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
             wrote.append(out / "figure.png")
             notes.extend(f"figure: {n}" for n in fig_notes)
         except Exception as exc:
+            _raise_if_interrupt(exc)
             notes.append(f"figure skipped: {exc}")
     missing = [n for n in notes if not n.startswith(("figure not drawn", "figure: "))]
     if code == EXIT_OK and missing:

@@ -426,3 +426,21 @@ def test_a_progress_callback_can_stop_the_precise_engine():
     k = len(part.events)
     assert 0 < k < len(full.events)
     np.testing.assert_array_equal(part.events.time, full.events.time[:k])
+
+
+def test_a_signal_inside_compiled_code_counts_as_an_interrupt(tmp_path, capsys, monkeypatch):
+    """A handler's exception raised while numba code returns reaches Python as a
+    SystemError caused by it: still an interrupt (exit 130), not an internal error."""
+    sim = sys.modules["hybrid_oc.simulate"]  # the module (the package exports the function)
+
+    def wrapped(*a, **k):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+
+    monkeypatch.setattr(sim, "simulate", wrapped)
+    out = tmp_path / "o"
+    rc, _, err = _run(["run", "ex1-setc-a1", "--horizon", "1", "--out", str(out)], capsys)
+    doc = _strict(out / "result.json")
+    assert rc == 130 and doc["termination"]["cause"] == "interrupted", err
