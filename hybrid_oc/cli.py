@@ -353,12 +353,18 @@ def _raise_if_interrupt(exc: BaseException) -> None:
 class _SignalStop:
     """SIGINT/SIGTERM for ``run`` and ``verify``: during a simulation the first one asks
     the engine to stop at its next progress report, keeping the arc so far (the progress
-    callback raises :class:`~hybrid_oc.engines._budget.StopRun`); a second one, or one
-    outside a simulation, aborts at once (:class:`_Interrupted`)."""
+    callback raises :class:`~hybrid_oc.engines._budget.StopRun`). A second one, or one
+    while the outputs are written, aborts at once: the phase's ``abort`` writes what it
+    can (a result.json that says so) and the process exits with 128 + the signal number
+    (``os._exit``: an exception raised from the handler could land inside compiled numba
+    code, which cannot unwind it). Outside these phases the signal raises
+    :class:`_Interrupted` as usual."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
         self.deferring = False
+        self.abort: Any = None  # callable(signum): the current phase's last words
+        self.aborting = False
         self.saved: dict[int, Any] = {}
 
     def __enter__(self) -> _SignalStop:
@@ -373,6 +379,7 @@ class _SignalStop:
         for sig, old in self.saved.items():
             signal.signal(sig, old)
         self.saved.clear()
+        self.deferring, self.abort = False, None
 
     def _handle(self, signum: int, frame: Any) -> None:
         if self.deferring and self.signum is None:
@@ -383,6 +390,19 @@ class _SignalStop:
             )
             sys.stderr.flush()
             return
+        if self.aborting:  # the last words are being written: let them finish
+            return
+        if self.abort is not None:
+            abort, self.abort, self.aborting = self.abort, None, True
+            try:
+                abort(signum)
+            finally:
+                for stream in (sys.stdout, sys.stderr):
+                    try:
+                        stream.flush()
+                    except (OSError, ValueError):  # pragma: no cover - closed stream
+                        pass
+                os._exit(128 + signum)
         raise _Interrupted(signum)
 
 
@@ -560,7 +580,7 @@ def _metrics_Ts(args: argparse.Namespace, sc: Any) -> float:
     return 1e-3
 
 
-def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None):
+def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None, *, write_failure: bool = True):
     """``(arc or None, wall, failure)``; ``failure = (cause, message, exit code)`` when no arc.
 
     A first SIGINT/SIGTERM ends the run at its next event with the arc so far
@@ -572,8 +592,21 @@ def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None)
     prog = _Progress(sc.horizon, stderr=not args.quiet, log=out / "progress.log", max_wall=watch)
     t0 = time.perf_counter()
     final = ""
+
+    def abort(signum: int) -> None:  # a second signal: the last words, then os._exit
+        msg = f"Interrupted at t = {prog.t!r} ({prog.events} events), aborted at once: no arc."
+        prog.close(f"interrupted: {msg}")
+        if write_failure:
+            _clear_outputs(out, ("arc.npz", "figure.png"))
+            doc = _failure_document(sc, "interrupted", msg, time.perf_counter() - t0)
+            doc["notes"] = ["no arc: aborted by a second signal (see termination)"]
+            doc["exit_code"] = 128 + signum
+            _write_json(out / "result.json", doc)
+        print(f"hybrid-oc: {signal.Signals(signum).name}: {msg}", file=sys.stderr)
+
     _SIGNALS.signum = None
     _SIGNALS.deferring = True
+    _SIGNALS.abort = abort
     try:
         arc = simulate(sc, progress=prog)
         final = f"{arc.termination.value}: {arc.message}"
@@ -599,6 +632,7 @@ def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None)
         return None, time.perf_counter() - t0, ("error", msg, EXIT_INTERNAL)
     finally:
         _SIGNALS.deferring = False
+        _SIGNALS.abort = None
         prog.close(final)
 
 
@@ -678,7 +712,6 @@ def _finite_json(obj: Any) -> Any:
     return obj
 
 
-_EVENTS_SLOT = "\x00events\x00"
 
 
 def _write_json(path: Path, doc: dict[str, Any], events_text: str | None = None) -> str | None:
@@ -690,8 +723,9 @@ def _write_json(path: Path, doc: dict[str, Any], events_text: str | None = None)
     """
     body = dict(doc)
     events = body.get("events")
+    slot = f"\x00events {os.urandom(8).hex()}\x00"  # no user text can equal it
     if events:
-        body["events"] = _EVENTS_SLOT
+        body["events"] = slot
     text = json.dumps(_finite_json(body), indent=1, default=_json_default, allow_nan=False)
     if events:
         if events_text is None:
@@ -699,7 +733,7 @@ def _write_json(path: Path, doc: dict[str, Any], events_text: str | None = None)
             for token in ("-Infinity", "Infinity", "NaN"):  # only numbers can hold them here
                 rows = rows.replace(token, "null")
             events_text = "[\n  " + rows[1:-1].replace("}, {", "},\n  {") + "\n ]"
-        text = text.replace(json.dumps(_EVENTS_SLOT), events_text, 1)
+        text = text.replace(json.dumps(slot), events_text, 1)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
@@ -718,6 +752,8 @@ def writable_dir(path: Path, *, name: str = "--out", files: tuple[str, ...] = ()
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from hybrid_oc.result import TerminationCause
+
     sc, watch = _scenario(args)
     Ts = _metrics_Ts(args, sc)
     out = writable_dir(args.out, files=("result.json", "arc.npz", "figure.png", "progress.log"))
@@ -733,25 +769,35 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"termination: {cause} - {message}", file=sys.stderr)
             print(f"wrote {out / 'result.json'}", file=sys.stderr)
             return code
-        state: dict[str, Any] = {"doc": None, "code": _run_exit_code(arc)}
-        try:
-            return _write_run(sc, args, out, arc, wall, Ts, state)
-        except KeyboardInterrupt as exc:  # a second signal, or one after the simulation
-            code = _exit_code_of(exc)
+        state: dict[str, Any] = {"doc": None, "code": _run_exit_code(arc), "notes": []}
+        if _SIGNALS.signum is not None and arc.termination is not TerminationCause.INTERRUPTED:
+            state["notes"].append(
+                f"{signal.Signals(_SIGNALS.signum).name} arrived as the run ended: its arc is complete"
+            )
+
+        def interrupted(code: int, why: str) -> int:
             doc = state["doc"] or result_document(sc, arc, None, wall)
             doc.setdefault("notes", []).append(
-                f"interrupted ({exc}) while the outputs were written: some may be missing"
+                f"interrupted ({why}) while the outputs were written: some may be missing"
             )
             doc["exit_code"] = code
             _write_json(out / "result.json", doc)
             print(f"hybrid-oc run: interrupted; wrote {out / 'result.json'}", file=sys.stderr)
             return code
 
+        _SIGNALS.abort = lambda signum: interrupted(128 + signum, signal.Signals(signum).name)
+        try:
+            return _write_run(sc, args, out, arc, wall, Ts, state)
+        except KeyboardInterrupt as exc:  # raised by code, not by our handler
+            return interrupted(_exit_code_of(exc), str(exc) or "KeyboardInterrupt")
+        finally:
+            _SIGNALS.abort = None
+
 
 def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: float, Ts: float,
                state: dict[str, Any]) -> int:  # fmt: skip
     """Metrics, conditioning, result.json, arc.npz and the figure of a returned arc."""
-    notes: list[str] = []
+    notes: list[str] = list(state["notes"])
     metrics = None
     try:
         with np.errstate(all="ignore"):  # a blown-up arc: the notes say what is missing
@@ -909,11 +955,17 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         sc, watch = _scenario(args)
         out = writable_dir(args.out, files=(*_VERIFY_FILES, "progress.log"))
         with _SIGNALS:
-            arc, _, failure = _simulate(sc, args, out, watch)
+            arc, _, failure = _simulate(sc, args, out, watch, write_failure=False)
         if failure is not None:
             cause, message, code = failure
             print(f"hybrid-oc verify: the simulation stopped: {cause} - {message}", file=sys.stderr)
             return code
+        from hybrid_oc.result import TerminationCause
+
+        if arc.termination is TerminationCause.INTERRUPTED:  # asked to stop: no verification
+            print(f"hybrid-oc verify: {arc.message} Not verified.", file=sys.stderr)
+            return _exit_code_of(_SIGNALS.signum)
+    _clear_outputs(out, _VERIFY_FILES)
     from analysis.verify import main_verify
 
     try:

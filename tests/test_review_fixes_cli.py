@@ -444,3 +444,56 @@ def test_a_signal_inside_compiled_code_counts_as_an_interrupt(tmp_path, capsys, 
     rc, _, err = _run(["run", "ex1-setc-a1", "--horizon", "1", "--out", str(out)], capsys)
     doc = _strict(out / "result.json")
     assert rc == 130 and doc["termination"]["cause"] == "interrupted", err
+
+
+def test_two_sigterms_abort_at_once_and_still_leave_a_result_json(tmp_path):
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hybrid_oc", "run", "ex2-petc-0.3-18", "--engine", "exact", "--horizon", "100000",
+         "--quiet", "--no-plot", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and not (out / "progress.log").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    for _ in range(4):  # the second aborts; those during its last words are ignored
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.3)
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 143, err
+    doc = _strict(out / "result.json")
+    assert doc["termination"]["cause"] == "interrupted" and doc["exit_code"] == 143
+
+
+def test_stop_run_cannot_claim_the_horizon():
+    with pytest.raises(ValueError, match="t_reached_end"):
+        StopRun(TerminationCause.T_REACHED_END, "done")
+
+
+def test_the_exact_engine_refuses_a_command_table_it_cannot_build(tmp_path, capsys):
+    rc, _, err = _run(["run", "ex1-setc-a1", "--engine", "exact", "--horizon", "1e8", "--Ts", "100",
+                       "--out", str(tmp_path / "o")], capsys)  # fmt: skip
+    assert rc == 2 and "horizon / (period / 2)" in err and list((tmp_path / "o").iterdir()) == []
+
+
+def test_a_scenario_named_like_the_writers_placeholder_keeps_its_name(tmp_path):
+    from pathlib import Path
+
+    from hybrid_oc.cli import _write_json
+
+    doc = {"scenario": {"name": "\x00events\x00"}, "events": [{"time": 1.0, "node": 0, "jump": 1, "slope": 2.0}]}
+    _write_json(Path(tmp_path / "r.json"), doc)
+    assert json.loads((tmp_path / "r.json").read_text()) == doc
+
+
+def test_verify_leaves_no_figure_of_an_earlier_run(tmp_path, capsys):
+    from hybrid_oc.cli import _VERIFY_FILES
+
+    out = tmp_path / "v"
+    out.mkdir()
+    for name in _VERIFY_FILES:
+        (out / name).write_bytes(b"old")
+    rc, _, err = _run(["verify", "ex1-setc-a1", "--horizon", "1", "--out", str(out)], capsys)
+    assert rc == 0, err
+    assert all(p.read_bytes() != b"old" for p in out.iterdir())

@@ -69,6 +69,8 @@ class StopRun(Exception):
     def __init__(self, cause: TerminationCause, message: str) -> None:
         super().__init__(message)
         self.cause, self.message = TerminationCause(cause), str(message)
+        if self.cause is TerminationCause.T_REACHED_END:
+            raise ValueError("StopRun: a run stopped early cannot have the cause t_reached_end.")
 
 
 def report_progress(progress, t: float, events: int) -> tuple[TerminationCause, str] | None:
