@@ -40,7 +40,7 @@ from hybrid_oc.discrete import (
 )
 from hybrid_oc.errors import ConfigError, real_number
 from hybrid_oc.flow import FlowSegment
-from hybrid_oc.limits import MAX_STATE
+from hybrid_oc.limits import check_state
 from hybrid_oc.network import Network
 from hybrid_oc.trigger import ConstantThreshold, TriggerRule, trigger_from_dict
 
@@ -135,18 +135,7 @@ class HybridAutomaton:
     def initial_state(self, x0: Any, *, rtol: float = THRESHOLD_RTOL) -> tuple[np.ndarray, DiscreteState]:
         """``(y0, discrete0)``: ``a = theta = a0``, ``gamma = gamma(0)``, ``xs = x0`` (``rtol``:
         the threshold tests' tolerance, :func:`hybrid_oc.discrete.tie_rtol`)."""
-        raw = np.asarray(x0)
-        if raw.dtype.kind not in "biuf" or raw.dtype.kind == "b":
-            raise ConfigError(f"`x0` must be a vector of {self.n} real numbers (got {x0!r:.200}).")
-        x0 = raw.astype(float)
-        if x0.shape != (self.n,):
-            raise ConfigError(f"`x0` must have shape ({self.n},) (got shape {x0.shape}).")
-        if not np.all(np.isfinite(x0)):
-            bad = int(np.flatnonzero(~np.isfinite(x0))[0])
-            raise ConfigError(f"`x0` must be finite (got x0[{bad}] = {float(x0[bad])!r}).")
-        if np.any(np.abs(x0) > MAX_STATE):
-            bad = int(np.flatnonzero(np.abs(x0) > MAX_STATE)[0])
-            raise ConfigError(f"`x0` must satisfy |x0_i| <= {MAX_STATE:g} (got x0[{bad}] = {float(x0[bad])!r}).")
+        x0 = check_state(x0, self.n)
         y0 = np.empty(self.size)
         x, a, th, ga = self.split(y0)
         x[:] = x0

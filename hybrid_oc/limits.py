@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import numpy as np
+
 from hybrid_oc.errors import ConfigError, real_number
 
 __all__ = [
@@ -22,6 +24,7 @@ __all__ = [
     "check_grid",
     "check_horizon",
     "check_sample_memory",
+    "check_state",
     "check_tie_tol",
     "physical_memory",
 ]
@@ -47,6 +50,40 @@ def physical_memory() -> int:
         return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
         return 8 * 2**30
+
+
+def check_state(value: Any, n: int, name: str = "x0") -> np.ndarray:
+    """``value`` as a finite float vector of ``n`` entries, each ``|x_i| <= MAX_STATE``."""
+    if isinstance(value, str | bytes | dict) or (
+        isinstance(value, list | tuple) and any(isinstance(v, bool | str | bytes) for v in value)
+    ):
+        raise ConfigError(f"`{name}` must be a list of {n} numbers (got {value!r:.200}).")
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "iuf":
+            raise TypeError
+        arr = raw.astype(float)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"`{name}` must be a list of {n} numbers (got {value!r:.200}).") from None
+    if arr.ndim != 1:
+        raise ConfigError(
+            f"`{name}` must be a flat list of {n} numbers, one per node (got shape {arr.shape})."
+        )
+    if arr.size != n:
+        raise ConfigError(
+            f"`{name}` must have one entry per node: the network has {n} nodes, `{name}` has {arr.size}."
+        )
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ConfigError(f"`{name}` must be finite (got {name}[{i}] = {float(arr[i])!r}).")
+    big = np.abs(arr) > MAX_STATE
+    if big.any():
+        i = int(np.flatnonzero(big)[0])
+        raise ConfigError(
+            f"`{name}` entries must have magnitude <= {MAX_STATE:g} (got {name}[{i}] = {float(arr[i])!r})."
+        )
+    return arr
 
 
 def check_horizon(horizon: Any, *, name: str = "horizon") -> float:

@@ -79,7 +79,15 @@ from hybrid_oc.coupling import (
     coupling_from_dict,
 )
 from hybrid_oc.errors import ConfigError, ScenarioError, integer, real_number
-from hybrid_oc.limits import MAX_SAMPLES, MAX_STATE, MAX_STEPS, check_grid, check_horizon, check_sample_memory
+from hybrid_oc.limits import (
+    MAX_SAMPLES,
+    MAX_STATE,
+    MAX_STEPS,
+    check_grid,
+    check_horizon,
+    check_sample_memory,
+    check_state,
+)
 from hybrid_oc.network import MAX_EDGES, MAX_NODES, Network
 from hybrid_oc.trigger import TRIGGER_KINDS, TriggerRule, trigger_from_dict
 
@@ -164,37 +172,8 @@ def _check_engine_options(engine: str, options: Any, horizon: float, net: Networ
 
 
 def _state_vector(value: Any, n: int, name: str = "x0") -> np.ndarray:
-    """``value`` as a finite float vector of ``n`` entries, each ``|x_i| <= MAX_STATE``."""
-    if isinstance(value, str | bytes | dict) or (
-        isinstance(value, list | tuple) and any(isinstance(v, bool | str | bytes) for v in value)
-    ):
-        raise ConfigError(f"`{name}` must be a list of {n} numbers (got {value!r:.200}).")
-    try:
-        raw = np.asarray(value)
-        if raw.dtype.kind not in "iuf":
-            raise TypeError
-        arr = raw.astype(float)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"`{name}` must be a list of {n} numbers (got {value!r:.200}).") from None
-    if arr.ndim != 1:
-        raise ConfigError(
-            f"`{name}` must be a flat list of {n} numbers, one per node (got shape {arr.shape})."
-        )
-    if arr.size != n:
-        raise ConfigError(
-            f"`{name}` must have one entry per node: the network has {n} nodes, `{name}` has {arr.size}."
-        )
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ConfigError(f"`{name}` must be finite (got {name}[{i}] = {float(arr[i])!r}).")
-    big = np.abs(arr) > MAX_STATE
-    if big.any():
-        i = int(np.flatnonzero(big)[0])
-        raise ConfigError(
-            f"`{name}` entries must have magnitude <= {MAX_STATE:g} (got {name}[{i}] = {float(arr[i])!r})."
-        )
-    return arr
+    """``value`` as a finite float vector of ``n`` entries (:func:`hybrid_oc.limits.check_state`)."""
+    return check_state(value, n, name)
 
 
 @dataclass(frozen=True, eq=False)

@@ -314,7 +314,7 @@ def test_the_automaton_checks_its_parts(args, match):
         (simulate_continuous, [1j, 0, 0], 2.0, "x0"),
         (simulate_exact, [0, 0, 0], "2", "horizon"),
         (simulate_continuous, [0, 0, 0], True, "horizon"),
-        (simulate_exact, [1e10, 0, 0], 2.0, r"\|x0_i\| <= 1e\+09"),
+        (simulate_exact, [1e10, 0, 0], 2.0, r"magnitude <= 1e\+09"),
     ],
 )
 def test_engine_functions_check_what_a_scenario_checks(engine, x0, T, match):
