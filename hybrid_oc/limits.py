@@ -71,7 +71,8 @@ def check_state(value: Any, n: int, name: str = "x0") -> np.ndarray:
         )
     if arr.size != n:
         raise ConfigError(
-            f"`{name}` must have one entry per node: the network has {n} nodes, `{name}` has {arr.size}."
+            f"`{name}` must have one entry per node (shape ({n},)): the network has {n} nodes, "
+            f"`{name}` has {arr.size}."
         )
     bad = ~np.isfinite(arr)
     if bad.any():
