@@ -52,7 +52,6 @@ import sys
 import time
 import traceback
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -60,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, HybridOCError, real_number
+from hybrid_oc.pools import OwnPool, interrupt_exit_code, terminate_as_interrupt
 
 __all__ = [
     "DEFAULT_HORIZONS_PERTURB",
@@ -701,7 +701,8 @@ def _execute(
     results: list[dict | None] = [None] * len(tasks)
     if workers is not None and workers > 1:
         try:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            # an interruption stops the pool at once (OwnPool.stop), not after every member
+            with OwnPool(workers) as pool:
                 futures = [pool.submit(_run_member, t) for t in tasks]
                 for k, fut in enumerate(futures):
                     try:
@@ -831,13 +832,18 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+#: The files ``hybrid-oc sensitivity`` writes into ``--out``.
+_OUTPUTS = ("sensitivity.json", "sensitivity_metrics.png", "predictability.png")
+
+
 def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     """Run the ``sensitivity`` subcommand; returns the exit code.
 
     0: every run reached the horizon; 3: some run failed or ended early (recorded in
     ``sensitivity.json``); 2: bad input (raised as :class:`ConfigError` when called with
     a namespace, printed on stderr when called with ``argv``); 1: an unexpected error
-    and 130: interrupted (both still write a ``sensitivity.json`` saying so).
+    and 130 (Ctrl-C) or 143 (SIGTERM): interrupted (both still write a
+    ``sensitivity.json`` saying so; the previous run's outputs are removed at the start).
     """
     if args is None or not isinstance(args, argparse.Namespace):
         parser = argparse.ArgumentParser(prog="hybrid-oc")
@@ -852,26 +858,29 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
         except HybridOCError as exc:
             print(f"hybrid-oc: error: {exc}", file=sys.stderr)
             return 2
+    from hybrid_oc.scenarios import resolve
     from hybrid_oc.sweep import writable_dir
 
+    resolve(args.scenario)  # an unknown scenario is refused before --out is created
     # checked before the ensemble runs: an unusable --out fails at once (exit code 2)
-    out: Path = writable_dir(
-        Path(args.out), name="--out", files=("sensitivity.json", "sensitivity_metrics.png", "predictability.png")
-    )
+    out: Path = writable_dir(Path(args.out), name="--out", files=_OUTPUTS)
+    for name in _OUTPUTS:  # a run that dies must not leave the last run's results beside it
+        (out / name).unlink(missing_ok=True)
     overrides = {"horizon": args.horizon} if getattr(args, "horizon", None) is not None else {}
     try:
-        result = run_sensitivity(
-            args.scenario,
-            perturb=args.perturb,
-            samples=args.samples,
-            engine=args.engine,
-            seed=args.seed,
-            horizons_perturb=() if getattr(args, "no_horizons", False) else DEFAULT_HORIZONS_PERTURB,
-            horizon_samples=getattr(args, "horizon_samples", 3),
-            workers=getattr(args, "workers", None),
-            progress=not getattr(args, "quiet", False),
-            **overrides,
-        )
+        with terminate_as_interrupt():
+            result = run_sensitivity(
+                args.scenario,
+                perturb=args.perturb,
+                samples=args.samples,
+                engine=args.engine,
+                seed=args.seed,
+                horizons_perturb=() if getattr(args, "no_horizons", False) else DEFAULT_HORIZONS_PERTURB,
+                horizon_samples=getattr(args, "horizon_samples", 3),
+                workers=getattr(args, "workers", None),
+                progress=not getattr(args, "quiet", False),
+                **overrides,
+            )
     except HybridOCError:
         raise
     except (Exception, KeyboardInterrupt) as exc:  # still leaves a sensitivity.json
@@ -885,7 +894,7 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
         }
         (out / "sensitivity.json").write_text(json.dumps(doc, indent=1))
         print(f"hybrid-oc sensitivity: {doc['error']} (wrote {out / 'sensitivity.json'})", file=sys.stderr)
-        return 130 if interrupted else 1
+        return interrupt_exit_code(exc) if interrupted else 1
     path = result.save(out)
     print(result.summary())
     print(f"wrote {path}, {out / 'sensitivity_metrics.png'}, {out / 'predictability.png'}")

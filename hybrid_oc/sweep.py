@@ -109,6 +109,7 @@ import numpy as np
 from hybrid_oc.command import FilteredSquareWave, command_from_dict
 from hybrid_oc.errors import ConfigError, HybridOCError, MissingExtraError, OutputBusyError, integer
 from hybrid_oc.metrics import Metrics
+from hybrid_oc.pools import OwnPool, interrupt_exit_code, terminate_as_interrupt
 from hybrid_oc.scenarios import ENGINES, Scenario, check_grid, read_text_file, resolve, scenario_from_dict
 
 __all__ = [
@@ -133,7 +134,7 @@ __all__ = [
 #: (``Ts`` and ``horizon`` excepted, which are run parameters).
 METRIC_COLUMNS = tuple(f.name for f in dataclasses.fields(Metrics) if f.name not in ("Ts", "horizon"))
 _HEAD = ("run_id", "label", "base", "engine", "Ts", "status", "error_type", "error_message")
-_TAIL = ("termination", "t_final", "message", "wall_time")
+_TAIL = ("termination", "t_final", "message", "wall_time", "extras")
 _CHECK = "row_sha"
 _FLOAT_METRICS = {"rmse", "effort", "peak_u", "rmse_exact", "effort_exact", "peak_u_dense"}
 _EXTRA_KEYS = {"command", "period", "tau", "x0_seed"}
@@ -193,6 +194,30 @@ def _canonical(obj: Any) -> str:
     return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
+def _id_value(value: Any) -> Any:
+    """``value`` as it enters a run id: an integral float as the integer (``1.0`` and ``1``
+    are one run), containers element by element."""
+    if isinstance(value, Mapping):
+        return {k: _id_value(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_id_value(v) for v in value]
+    if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
+        return int(value)
+    return value
+
+
+def _base_key(base: Any) -> Any:
+    """The base as it enters a run id: a scenario file by its contents (editing the file
+    makes new runs; moving it does not), anything else as given."""
+    if isinstance(base, str) and base.endswith(".toml"):
+        try:
+            data = Path(base).read_bytes()
+        except OSError:  # a missing file: the run fails on it, keyed by its path
+            return base
+        return {"toml_sha256": hashlib.sha256(data).hexdigest()}
+    return _id_value(base)
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a sweep: a base scenario, overrides, the engine and the metric grid.
@@ -245,8 +270,14 @@ class RunSpec:
 
     @property
     def run_id(self) -> str:
-        """Stable hash (16 hex digits) of ``base``, ``overrides``, ``engine`` and ``Ts``."""
-        key = {"base": self.base, "overrides": self.overrides, "engine": self.engine, "Ts": self.Ts}
+        """Stable hash (16 hex digits) of ``base`` (a scenario file: its contents),
+        ``overrides``, ``engine`` and ``Ts``; numbers by value (``1`` and ``1.0`` alike)."""
+        key = {
+            "base": _base_key(self.base),
+            "overrides": _id_value(self.overrides),
+            "engine": self.engine,
+            "Ts": _id_value(self.Ts),
+        }
         return hashlib.sha256(_canonical(key).encode()).hexdigest()[:16]
 
     def base_label(self) -> str:
@@ -459,6 +490,11 @@ def build_scenario(run: RunSpec) -> Scenario:
         sc = dataclasses.replace(sc, command=command_from_dict(ov.pop("command"), where="command"))
     if "period" in ov or "tau" in ov:
         cur = sc.command
+        if not isinstance(cur, FilteredSquareWave):
+            raise ConfigError(
+                f"`period`/`tau` rebuild a filtered square wave, but the base's command is "
+                f"{cur.to_dict().get('kind', type(cur).__name__)!r}; give a whole `command` table instead."
+            )
         period = ov.pop("period", getattr(cur, "period", 20.0))
         tau = ov.pop("tau", getattr(cur, "tau", 0.25))
         amp = getattr(cur, "amplitude", 1.0) if isinstance(cur, FilteredSquareWave) else 1.0
@@ -544,6 +580,8 @@ def run_one(
         for hook in extras:
             for k, v in dict(_load_hook(hook)(arc)).items():
                 row[f"x.{k}"] = _fmt(v)
+        if extras:
+            row["extras"] = _neutral(";".join(extras))
         if arc_dir is not None:
             Path(arc_dir).mkdir(parents=True, exist_ok=True)
             arc.save(Path(arc_dir) / f"{run.run_id}.npz")
@@ -658,8 +696,17 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
     _, raw, _ = _scan(Path(path))
     rows: dict[str, dict[str, Any]] = {}
     for r in raw:
-        rows[r["run_id"]] = {k: _parse(v) for k, v in r.items() if k != _CHECK}
+        rows[r["run_id"]] = {k: _text(v) if k in _TEXT else _parse(v) for k, v in r.items() if k != _CHECK}
     return list(rows.values())
+
+
+#: Columns that hold text whatever it looks like (a run id of 16 digits, a label "1.0").
+_TEXT = frozenset({"run_id", "label", "base", "engine", "status", "error_type", "error_message",
+                   "termination", "message", "extras"})  # fmt: skip
+
+
+def _text(v: str | None) -> str | None:
+    return v[1:] if v and v[0] == "'" else v
 
 
 def load_results(path: str | Path):
@@ -994,7 +1041,9 @@ def run_sweep(
         Progress line on stderr, or ``progress(done, total, row)``. Either way progress
         lines go to ``<csv stem>.progress.log``.
     resume : bool
-        Skip runs with a valid ``ok``/``terminated`` row already in the CSV.
+        Skip runs with a valid ``ok``/``terminated`` row already in the CSV that has every
+        extra of the spec; ``False`` runs them all again. Rows of runs not in the spec
+        stay in the table either way.
     trust_extras : bool
         Let a spec *file* run the code its ``extras`` name (:func:`load_spec`).
     validate : bool
@@ -1015,7 +1064,8 @@ def run_sweep(
     if validate:
         validate_spec(spec)
     out = _csv_path(Path(out), spec)
-    arc_dir = str(out.with_name(out.stem + "_arcs")) if save_arcs else None
+    # absolute: the workers (a Dask cluster's) may run in another directory
+    arc_dir = str(out.with_name(out.stem + "_arcs").resolve()) if save_arcs else None
     with _Lock(out):
         return _run_locked(spec, out, executor, max_workers, arc_dir, progress, resume, t_start)
 
@@ -1033,9 +1083,10 @@ def _run_locked(
     stale = out.with_name(out.name + ".tmp")
     if stale.exists():  # a rewrite cut by a crash; the CSV itself is intact
         stale.unlink()
-    old_header, old_rows, damaged = _scan(out) if resume else ([], [], 0)
+    # rows of other runs in the table are kept whatever ``resume`` says (no data lost)
+    old_header, old_rows, damaged = _scan(out)
     latest = {r["run_id"]: r for r in old_rows}
-    done = {rid for rid, r in latest.items() if r.get("status") in ("ok", "terminated")}
+    done = {rid for rid, r in latest.items() if resume and _row_done(r, spec.extras)}
     if arc_dir is not None:  # --save-arcs: a row done without its arc file is run again for it
         done = {rid for rid in done if (Path(arc_dir) / f"{rid}.npz").exists()}
     header = _header(spec.runs)
@@ -1055,38 +1106,24 @@ def _run_locked(
         print(f"[{spec.name}] {damaged} damaged row(s) in {out} dropped; re-running them", file=sys.stderr)
     callback = progress if callable(progress) else None
 
-    own = executor is None and len(todo) > 0
-    if own:
-        executor = cf.ProcessPoolExecutor(max_workers=max_workers or os.cpu_count())
+    def record(row: dict[str, Any]) -> None:
+        nonlocal header
+        new_cols = [k for k in row if k not in header]
+        if new_cols:  # extra-metric columns appear with the first row that has them
+            header = [*header[:-1], *new_cols, _CHECK]
+            _write_csv(out, header, _scan(out)[1])
+        _append(out, header, row)  # durable before the next row
+        report.update(row)
+        if callback is not None:
+            callback(report.done, len(todo), row)
+
     try:
-        if todo:
-            futures = {executor.submit(run_one, r, extras=spec.extras, arc_dir=arc_dir): r for r in todo}
-            for fut in cf.as_completed(futures):
-                run = futures[fut]
-                try:
-                    row = fut.result()
-                except Exception as exc:  # worker died, unpicklable result, ...
-                    row = {
-                        "run_id": run.run_id,
-                        "label": _neutral(run.label),
-                        "base": _neutral(run.base_label()),
-                        "Ts": run.Ts,
-                        "status": "error",
-                        "error_type": type(exc).__name__,
-                        "error_message": _neutral(str(exc) or repr(exc)),
-                    }
-                new_cols = [k for k in row if k not in header]
-                if new_cols:  # extra-metric columns appear with the first row that has them
-                    header = [*header[:-1], *new_cols, _CHECK]
-                    _write_csv(out, header, _scan(out)[1])
-                _append(out, header, row)  # durable before the next row
-                report.update(row)
-                if callback is not None:
-                    callback(report.done, len(todo), row)
+        if todo and executor is not None:
+            _run_on(executor, todo, spec.extras, arc_dir, record)
+        elif todo:
+            _run_on_pool(max_workers or os.cpu_count() or 1, todo, spec.extras, arc_dir, record)
     finally:
         report.close()
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
     # Compact: one row per run_id (last wins), spec runs first in spec order.
     _, cur, _ = _scan(out)
     final = {r["run_id"]: r for r in cur}
@@ -1098,6 +1135,120 @@ def _run_locked(
     rows = [parsed[rid] for rid in order if rid in parsed]
     failed = sum(r["status"] == "error" for r in rows)
     return SweepResult(out, rows, len(todo), skipped, failed, time.perf_counter() - t_start, damaged)
+
+
+def _row_done(row: Mapping[str, str], extras: Sequence[str]) -> bool:
+    """Whether a row read back from the table is finished for a spec with ``extras``:
+    status ``ok``/``terminated`` and every extra computed. Rows written before the
+    ``extras`` column existed count as having their extras if they have any ``x.*`` cell."""
+    if row.get("status") not in ("ok", "terminated"):
+        return False
+    if not extras:
+        return True
+    have = row.get("extras")
+    if not have:
+        return any(k.startswith("x.") and v for k, v in row.items() if isinstance(k, str))
+    return set(extras) <= set(have.split(";"))
+
+
+def _failed_row(run: RunSpec, exc: BaseException, message: str | None = None) -> dict[str, Any]:
+    """The ``error`` row of a run whose worker gave no row (died, unpicklable result, ...):
+    its parameters, and why."""
+    row: dict[str, Any] = {
+        "run_id": run.run_id,
+        "label": _neutral(run.label),
+        "base": _neutral(run.base_label()),
+        "engine": run.engine or "",
+        "Ts": run.Ts,
+        "status": "error",
+        "error_type": type(exc).__name__,
+        "error_message": _neutral(message or str(exc) or repr(exc)),
+    }
+    for k, v in run.overrides.items():
+        row[f"p.{k}"] = _fmt(v)
+    return row
+
+
+def _run_on(executor: cf.Executor, todo: Sequence[RunSpec], extras: Sequence[str], arc_dir: str | None,
+            record: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+    """Every run of ``todo`` on a caller's executor (a Dask cluster retries lost workers itself)."""
+    futures = {executor.submit(run_one, r, extras=extras, arc_dir=arc_dir): r for r in todo}
+    try:
+        for fut in cf.as_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # worker died, unpicklable result, ...
+                row = _failed_row(futures[fut], exc)
+            record(row)
+    except BaseException:  # interrupted: drop what has not started
+        for fut in futures:
+            fut.cancel()
+        raise
+
+
+def _run_on_pool(workers: int, todo: Sequence[RunSpec], extras: Sequence[str], arc_dir: str | None,
+                 record: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+    """Every run of ``todo`` on an own process pool, at most ``workers`` in flight.
+
+    A worker that dies (a crash, ``os._exit``, the OOM killer) breaks the whole pool and
+    every run in flight with it. Those runs are suspects: each is run again alone in a
+    fresh one-process pool, so only the run that kills its worker becomes an ``error``
+    row (``BrokenProcessPool``, with the worker's exit code); the sweep goes on with a
+    new pool. On an interruption (Ctrl-C, or SIGTERM from ``hybrid-oc sweep``) runs not
+    started are dropped and the workers are terminated: the rows written so far are the
+    sweep's result and a resume runs the rest.
+    """
+    pending = list(todo)[::-1]  # pop() takes them in spec order
+    pool: OwnPool | None = None
+    try:
+        while pending:
+            pool = OwnPool(workers)
+            live: dict[cf.Future, RunSpec] = {}
+            broken: list[RunSpec] = []
+            while pending or live:
+                while pending and len(live) < workers and not broken:
+                    run = pending.pop()
+                    live[pool.submit(run_one, run, extras=extras, arc_dir=arc_dir)] = run
+                if not live:
+                    break
+                done, _ = cf.wait(live, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    run = live.pop(fut)
+                    try:
+                        record(fut.result())
+                    except cf.process.BrokenProcessPool:
+                        broken.append(run)
+                    except Exception as exc:  # an unpicklable result, ...
+                        record(_failed_row(run, exc))
+            pool.close()
+            pool = None
+            for run in broken:  # each suspect alone: only the one that kills its worker fails
+                _run_isolated(run, extras, arc_dir, record)
+    except BaseException:
+        if pool is not None:
+            pool.stop()
+        raise
+
+
+def _run_isolated(run: RunSpec, extras: Sequence[str], arc_dir: str | None,
+                  record: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+    pool = OwnPool(1)
+    try:
+        fut = pool.submit(run_one, run, extras=extras, arc_dir=arc_dir)
+        try:
+            row = fut.result()
+        except cf.process.BrokenProcessPool as exc:
+            row = _failed_row(
+                run, exc, "the worker process running this run died (a crash, os._exit, or the "
+                "out-of-memory killer); it died again when the run was repeated alone",
+            )
+        except Exception as exc:
+            row = _failed_row(run, exc)
+        record(row)
+        pool.close()
+    except BaseException:
+        pool.stop()
+        raise
 
 
 # --------------------------------------------------------------------------- dask, CLI
@@ -1156,23 +1307,33 @@ def main_sweep(
     0 when every run succeeded; 2 for a bad spec, ``workers``, ``--out``, extras without
     ``trust_extras``, an unreachable scheduler or a missing Dask extra (nothing runs);
     3 when some runs failed or terminated early (their rows say why); 5 when another
-    sweep holds the lock on the output.
+    sweep holds the lock on the output; 130 (Ctrl-C) or 143 (SIGTERM) when interrupted:
+    the rows of finished runs are kept and the same command resumes.
     """
     try:
-        workers = _workers(workers)
-        spec = load_spec(spec_path, trust_extras=trust_extras)
-        validate_spec(spec)
-        _csv_path(Path(out_dir), spec)
-        if scheduler is not None and executor is None:
-            with dask_executor(scheduler, timeout=scheduler_timeout) as ex:
+        with terminate_as_interrupt():
+            workers = _workers(workers)
+            spec = load_spec(spec_path, trust_extras=trust_extras)
+            validate_spec(spec)
+            if scheduler is not None and executor is None:
+                with dask_executor(scheduler, timeout=scheduler_timeout) as ex:
+                    _csv_path(Path(out_dir), spec)  # after connecting: a refused run writes nothing
+                    res = run_sweep(
+                        spec, out_dir, executor=ex, save_arcs=save_arcs, progress=not quiet, validate=False
+                    )
+            else:
+                _csv_path(Path(out_dir), spec)
                 res = run_sweep(
-                    spec, out_dir, executor=ex, save_arcs=save_arcs, progress=not quiet, validate=False
-                )
-        else:
-            res = run_sweep(
-                spec, out_dir, executor=executor, max_workers=workers, save_arcs=save_arcs,
-                progress=not quiet, validate=False,
-            )  # fmt: skip
+                    spec, out_dir, executor=executor, max_workers=workers, save_arcs=save_arcs,
+                    progress=not quiet, validate=False,
+                )  # fmt: skip
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the rows written are kept
+        print(
+            "hybrid-oc sweep: interrupted; the finished runs' rows are in the table, and the same "
+            "command resumes the rest (runs in flight are run again).",
+            file=sys.stderr,
+        )
+        return interrupt_exit_code(exc)
     except OutputBusyError as exc:
         print(f"hybrid-oc sweep: error: {exc}", file=sys.stderr)
         return 5

@@ -178,5 +178,7 @@ def test_process_pool_gives_the_serial_result():
     kw = {"engine": "exact", "samples": 3, "horizon": 5.0, "horizons_perturb": (1e-4,), "horizon_samples": 2}
     serial = run_sensitivity("ex1-petc-0.3-18", **kw)
     pooled = run_sensitivity("ex1-petc-0.3-18", workers=2, **kw)
+    # the members really ran in the pool (a failing pool falls back to serial with a note)
+    assert not any("process pool" in n for n in pooled.notes), pooled.notes
     assert [m["metrics"] for m in pooled.members] == [m["metrics"] for m in serial.members]
     assert pooled.predictability["median"] == serial.predictability["median"]

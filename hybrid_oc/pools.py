@@ -1,0 +1,94 @@
+"""Own process pools that stop when told to, and SIGTERM handled like Ctrl-C.
+
+``concurrent.futures.ProcessPoolExecutor.shutdown`` waits for the runs in flight, even
+with ``cancel_futures=True``, and a pool whose parent is killed leaves its workers
+blocked forever. :class:`OwnPool` knows its workers (the child processes started after
+it) and :meth:`OwnPool.stop` terminates them. Its workers ignore SIGINT: Ctrl-C reaches
+the whole process group, and only the parent decides what an interruption means (it
+keeps the rows written so far and stops the pool).
+
+:func:`terminate_as_interrupt` turns SIGTERM (``kill``, ``timeout``, a batch scheduler)
+into :class:`Terminated`, a :class:`KeyboardInterrupt`, so that a sweep or an ensemble
+ends the same way as on Ctrl-C: the pool stopped, the results so far on disk, exit code
+``128 + signal``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any
+
+__all__ = ["OwnPool", "Terminated", "interrupt_exit_code", "terminate_as_interrupt"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is (see :func:`terminate_as_interrupt`)."""
+
+    signum = int(signal.SIGTERM)
+
+
+def interrupt_exit_code(exc: BaseException) -> int:
+    """130 for Ctrl-C, 143 for SIGTERM."""
+    return 128 + (exc.signum if isinstance(exc, Terminated) else int(signal.SIGINT))
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`Terminated` in the main thread (no-op
+    elsewhere: signal handlers can only be set there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+class OwnPool:
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes that
+    can be stopped at once (:meth:`stop`)."""
+
+    def __init__(self, workers: int) -> None:
+        self.before = set(multiprocessing.active_children())
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+
+    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> cf.Future:
+        return self.pool.submit(fn, *args, **kwargs)
+
+    def close(self) -> None:
+        """Wait for the runs submitted and shut the pool down."""
+        self.pool.shutdown(wait=True)
+
+    def stop(self) -> None:
+        """Drop the queued runs and terminate the workers now (the runs in flight are lost)."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        mine = [c for c in multiprocessing.active_children() if c not in self.before]
+        for child in mine:
+            child.terminate()
+        for child in mine:
+            child.join(5.0)
+
+    def __enter__(self) -> OwnPool:
+        return self
+
+    def __exit__(self, exc_type: Any, *rest: Any) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.stop()
