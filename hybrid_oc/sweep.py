@@ -7,9 +7,17 @@ simulated in a worker of any :class:`concurrent.futures.Executor` (a local
 table: the run's parameters, its metrics (grid and exact), termination cause, wall time,
 and, if it failed, the error type and message (a failing run never stops the sweep).
 
-Rows are keyed by :attr:`RunSpec.run_id`, a stable hash of the run's parameters, so a
-sweep is **resumable**: runs whose row in the output CSV has ``status`` ``"ok"`` or
-``"terminated"`` are skipped; failed runs are retried.
+Rows are keyed by :attr:`RunSpec.run_id`, a stable hash of what the run runs (a scenario
+file by its contents, numbers by value), so a sweep is **resumable**: runs whose row in
+the output CSV has ``status`` ``"ok"`` or ``"terminated"`` and every extra of the spec
+are skipped; failed runs are retried.
+
+**Workers.** The default pool keeps as many runs in flight as it has workers. A worker
+that dies (a crash, ``os._exit``, the out-of-memory killer) breaks the pool and the runs
+in flight with it: each of those is repeated alone, so only the run that kills its
+worker becomes an ``error`` row, and the sweep goes on with a new pool. Ctrl-C (and
+SIGTERM, in ``hybrid-oc sweep``) drops the runs not started and terminates the workers
+(:mod:`hybrid_oc.pools`); the rows written stay and the same command resumes.
 
 **Durability.** The CSV stays the one file of record (a format every tool reads, and
 the committed report caches keep working), made crash-safe instead of moved into a
