@@ -85,6 +85,12 @@ class Command:
         """Times in the open interval ``(t0, t1)`` where the command's law switches."""
         return np.empty(0)
 
+    def switch_count(self, horizon: float) -> float:
+        """How many switching times lie in ``(0, horizon)`` (an upper bound, computed
+        without listing them: engines refuse horizons with too many, see
+        :func:`hybrid_oc.limits.check_switches`)."""
+        return 0.0
+
     def value_bound(self) -> float:
         """``sup_t |c(t)|`` (an upper bound)."""
         raise NotImplementedError
@@ -123,12 +129,17 @@ class Constant(Command):
         return lambda t: level
 
     def expansion(
-        self, t0: Any, *, num: Callable[[Any], Any] = float, exp: Callable[[Any], Any] = math.exp
+        self,
+        t0: Any,
+        *,
+        num: Callable[[Any], Any] = float,
+        exp: Callable[[Any], Any] = math.exp,
+        starts: list | None = None,
     ) -> tuple[dict, Any]:
         """Closed form around ``t0`` in a chosen number type: ``({(0, 0): level}, inf)``.
 
         Same contract as :meth:`FilteredSquareWave.expansion` (``num`` converts the
-        parameters, e.g. exact decimal to ``mpmath``; ``exp`` is unused).
+        parameters, e.g. exact decimal to ``mpmath``; ``exp`` and ``starts`` are unused).
         """
         return {(num(0.0), 0): num(self.level)}, num(math.inf)
 
@@ -218,6 +229,9 @@ class SmoothStep(Command):
     def switching_times(self, t0: float, t1: float) -> np.ndarray:
         pts = np.array([self.t_start, self.t_start + self.duration])
         return pts[(pts > t0) & (pts < t1)]
+
+    def switch_count(self, horizon: float) -> float:
+        return 2.0
 
     def value_bound(self) -> float:
         return max(abs(self.start_level), abs(self.end_level))
@@ -336,6 +350,9 @@ class FilteredSquareWave(Command):
         z3 = z[..., 2] + z[..., 1] * r + z[..., 0] * r * r / 2
         return (z1 - 2 * z2 + z3) * e / self.tau**2
 
+    def switch_count(self, horizon: float) -> float:
+        return float(horizon) / self.half
+
     def switching_times(self, t0: float, t1: float) -> np.ndarray:
         k0 = half_period_index(float(t0), self.half) + 1
         k1 = math.ceil(t1 / self.half)
@@ -364,7 +381,12 @@ class FilteredSquareWave(Command):
         return s.astype(float), np.stack([z1, z2, z3], axis=1), (k + 1) * self.half
 
     def expansion(
-        self, t0: Any, *, num: Callable[[Any], Any] = float, exp: Callable[[Any], Any] = math.exp
+        self,
+        t0: Any,
+        *,
+        num: Callable[[Any], Any] = float,
+        exp: Callable[[Any], Any] = math.exp,
+        starts: list | None = None,
     ) -> tuple[dict, Any]:
         """The closed form around ``t0`` as an exponential polynomial, in a chosen number type.
 
@@ -375,7 +397,10 @@ class FilteredSquareWave(Command):
         ``tau``, ``amplitude``; default ``float``), ``exp`` is the exponential of the
         number type; ``t0`` is given in that type. The filter states at the start of each
         half period are propagated from rest at ``+amplitude`` with the same closed form,
-        in that type (nothing is cached, nothing of the float path changes).
+        in that type (nothing of the float path changes). ``starts``, a list the caller
+        keeps for one number type, holds those states as they are computed (entry ``k``:
+        the start of half period ``k``), so that expansions at increasing times cost
+        O(1) each instead of O(k); the values are the same either way.
         """
         half = num(self.period) / 2
         tau = num(self.tau)
@@ -383,15 +408,22 @@ class FilteredSquareWave(Command):
         k = half_period_index(t0, half)
         rr = half / tau
         ee = exp(-rr)
-        y = [amp, amp, amp]
-        for kk in range(k):
+        if starts is None:
+            starts = []
+        if not starts:
+            starts.append([amp, amp, amp])
+        while len(starts) <= k:
+            kk = len(starts) - 1
             lev = amp if kk % 2 == 0 else -amp
-            z = [v - lev for v in y]
-            y = [
-                z[0] * ee + lev,
-                (z[1] + z[0] * rr) * ee + lev,
-                (z[2] + z[1] * rr + z[0] * rr * rr / 2) * ee + lev,
-            ]
+            z = [v - lev for v in starts[kk]]
+            starts.append(
+                [
+                    z[0] * ee + lev,
+                    (z[1] + z[0] * rr) * ee + lev,
+                    (z[2] + z[1] * rr + z[0] * rr * rr / 2) * ee + lev,
+                ]
+            )
+        y = starts[k]
         lev = amp if k % 2 == 0 else -amp
         z = [v - lev for v in y]
         r = (t0 - k * half) / tau
@@ -500,6 +532,9 @@ class CallableCommand(Command):
 
     def switching_times(self, t0: float, t1: float) -> np.ndarray:
         return self._sw[(self._sw > t0) & (self._sw < t1)]
+
+    def switch_count(self, horizon: float) -> float:
+        return float(self._sw.size)
 
     def value_bound(self) -> float:
         return self._vb

@@ -530,6 +530,11 @@ def assess(
     # previous broadcast (or t = 0), where the linear error model no longer holds
     if K and engine != "sampled":
         grazing_mask = grazing_mask | (safety * dt >= _own_gap(t, node))
+        # near-tangent crossings the trajectory turns back from: gone under a state error
+        # above the overshoot s^2 / (2 |e''|), and their time uncertain by sqrt(2 err / |e''|)
+        curved, dt_curve = _curvature_grazes(arc, t, node, slope, err, safety, grazing_mask)
+        grazing_mask = grazing_mask | curved
+        dt = np.maximum(dt, dt_curve)
     notes: list[str] = []
     flags: list[tuple[int, float, str]] = []  # (event index, time, reason)
 
@@ -732,6 +737,72 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
             "gap": float(abs(t[y] - t[x])),
             "allowance": float(safety * (dt[x] + dt[y])),
         })  # fmt: skip
+
+
+#: Most events whose curvature :func:`_curvature_grazes` estimates, times the node count.
+_CURVATURE_BUDGET = 20_000_000
+
+
+def _curvature_grazes(
+    arc: Any,
+    t: np.ndarray,
+    node: np.ndarray,
+    slope: np.ndarray,
+    err: np.ndarray,
+    safety: float,
+    grazing: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Crossings whose existence is below the state error, and their time uncertainty.
+
+    At a crossing ``e = x_i - xs_i`` leaves ``[-delta, delta]`` with slope ``s = u_i``;
+    if its curvature ``e'' = u_i'`` turns it back, ``|e|`` exceeds ``delta`` by at most
+    ``s^2 / (2 |e''|)``. When ``safety * err`` reaches that overshoot, a state error of
+    the engine's size can remove the crossing (or add one): the event is grazing. Its
+    time is then uncertain by ``sqrt(2 err / |e''|)``, not only ``err / |s|``.
+    ``e''`` is the left difference of ``u_i`` over ``h`` inside the event's own flow
+    segment. Events are taken by decreasing ``err / |s|`` up to a budget of
+    :data:`_CURVATURE_BUDGET` evaluated states (ample for the slow crossings at stake).
+    """
+    K = t.size
+    mask = np.zeros(K, dtype=bool)
+    dt = np.zeros(K)
+    n = int(arc.network.n)
+    ok = np.isfinite(slope) & (np.abs(slope) > 0) & ~grazing & np.isfinite(err)
+    cand = np.flatnonzero(ok)
+    if cand.size == 0 or getattr(arc, "trajectory", None) is None:
+        return mask, dt
+    cap = max(64, _CURVATURE_BUDGET // max(n, 1))
+    if cand.size > cap:
+        cand = cand[np.argsort(-(err[cand] / np.abs(slope[cand])), kind="stable")[:cap]]
+    jt = np.unique(np.asarray(arc.jump_times, float))
+    tk = t[cand]
+    pos = np.searchsorted(jt, tk, side="left")
+    prev = np.where(pos > 0, jt[np.maximum(pos - 1, 0)], 0.0)
+    h = np.minimum(1e-6 * np.maximum(1.0, tk), 0.25 * (tk - prev))
+    keep = h > 0
+    cand, tk, h = cand[keep], tk[keep], h[keep]
+    if cand.size == 0:
+        return mask, dt
+    order = np.argsort(tk, kind="stable")  # arcs evaluate sorted times in one pass
+    cand, tk, h = cand[order], tk[order], h[order]
+    back = tk - h
+    border = np.argsort(back, kind="stable")
+    try:
+        with np.errstate(all="ignore"):
+            u_left = arc.u_left(tk)[np.arange(cand.size), node[cand]]
+            u_back = np.empty(cand.size)
+            u_back[border] = arc.u(back[border])[np.arange(cand.size), node[cand][border]]
+    except Exception:  # an arc that cannot be evaluated (store=False): no curvature check
+        return mask, dt
+    s = slope[cand]
+    curv = (u_left - u_back) / h
+    inward = np.isfinite(curv) & (np.sign(curv) == -np.sign(s)) & (curv != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        overshoot = np.where(inward, s * s / (2.0 * np.abs(curv)), np.inf)
+        window = np.where(inward, np.sqrt(2.0 * err[cand] / np.abs(curv)), 0.0)
+    mask[cand] = safety * err[cand] >= overshoot
+    dt[cand] = np.where(mask[cand], window, 0.0)
+    return mask, dt
 
 
 def _own_gap(t: np.ndarray, node: np.ndarray) -> np.ndarray:

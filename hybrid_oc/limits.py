@@ -17,14 +17,17 @@ from hybrid_oc.errors import ConfigError, real_number
 
 __all__ = [
     "MAX_HORIZON",
+    "MAX_PRECISE_SWITCHES",
     "MAX_SAMPLES",
     "MAX_STATE",
     "MAX_STEPS",
+    "MAX_SWITCHES",
     "MAX_TIE_TOL",
     "check_grid",
     "check_horizon",
     "check_sample_memory",
     "check_state",
+    "check_switches",
     "check_tie_tol",
     "physical_memory",
 ]
@@ -38,6 +41,13 @@ MAX_HORIZON = 1e12
 MAX_SAMPLES = 100_000_000
 #: Largest number of integration steps ``horizon / max_step`` a ``max_step`` may force.
 MAX_STEPS = 1_000_000_000
+#: Most command switches (square-wave half periods) up to the horizon: the continuous
+#: engine lists them and the exact engine tabulates the command at each (its set-up is
+#: linear in them: about 3 s and 0.5 GB per 10^6 before the first event).
+MAX_SWITCHES = 2_000_000
+#: The same for the precise engine, which tabulates them in multiple precision (about
+#: 0.1 ms each, before ``max_wall`` applies).
+MAX_PRECISE_SWITCHES = 200_000
 #: Largest ``tie_tol`` [s] of the continuous and exact engines: the window that merges
 #: crossings into one simultaneous jump is a numerical tolerance, not a model parameter;
 #: a wider one merges events that are distinct in the model (and changes the sequence).
@@ -133,4 +143,15 @@ def check_sample_memory(samples: int, n: int, m: int, *, name: str = "Ts") -> No
             f"the sampled engine would store {need / 2**30:.1f} GiB of samples ((horizon / Ts + 1) x "
             f"(n + 3 m) floats), more than half of this machine's {have / 2**30:.1f} GiB: "
             f"increase `{name}`, shorten the horizon or use the exact engine."
+        )
+
+
+def check_switches(command: Any, horizon: float, *, engine: str, limit: int = MAX_SWITCHES) -> None:
+    """Refuse a horizon over which ``command`` switches more than ``limit`` times."""
+    count = float(command.switch_count(horizon))
+    if count > limit:
+        raise ConfigError(
+            f"`horizon`: the {engine} engine handles every switch of the command up front, and "
+            f"{count:.3g} switches up to horizon={horizon!r} exceed {limit:.0e}; shorten the horizon "
+            "or lengthen the command's period."
         )

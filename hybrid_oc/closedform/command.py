@@ -10,12 +10,9 @@ import numpy as np
 from hybrid_oc.command import Constant, FilteredSquareWave, half_period_index
 from hybrid_oc.errors import ConfigError
 from hybrid_oc.expoly import Basis, product_keys
+from hybrid_oc.limits import check_switches
 
-__all__ = ["MAX_HALF_PERIODS", "CommandExpansion"]
-
-#: Most half periods of a square-wave command the exact engine tabulates (its set-up is
-#: linear in them: about 3 s and 0.5 GB per 10^6 before the first event).
-MAX_HALF_PERIODS = 2_000_000
+__all__ = ["CommandExpansion"]
 
 
 class CommandExpansion:
@@ -28,13 +25,7 @@ class CommandExpansion:
             mu = 1.0 / cmd.tau
             self.keys = [(0.0, 0), (mu, 0), (mu, 1), (mu, 2)]
             self.mu = mu
-            halves = horizon / cmd.half
-            if halves > MAX_HALF_PERIODS:
-                raise ConfigError(
-                    f"`horizon`: the exact engine tabulates the command at every switch, and "
-                    f"horizon / (period / 2) = {halves:.3g} exceeds {MAX_HALF_PERIODS:.0e} "
-                    f"(horizon={horizon!r}, period={cmd.period!r}); shorten the horizon or lengthen the period."
-                )
+            check_switches(cmd, horizon, engine="exact")
             self.switches = [float(v) for v in cmd.switching_times(0.0, horizon)]
         elif isinstance(cmd, Constant):
             self.keys = [(0.0, 0)]

@@ -85,7 +85,7 @@ from hybrid_oc.engines._budget import budget_exceeded, report_progress, wall_exc
 from hybrid_oc.errors import ConfigError
 from hybrid_oc.flow import ClosedWeightLayout, ClosedWeightSegment, guard
 from hybrid_oc.interpolant import evaluate_rows, family, row_function
-from hybrid_oc.limits import check_horizon, check_tie_tol
+from hybrid_oc.limits import check_horizon, check_switches, check_tie_tol
 from hybrid_oc.result import EventLog, HybridArc, TerminationCause
 from hybrid_oc.trajectories import ClosedWeightTrajectory
 from hybrid_oc.trigger import TriggerRule
@@ -487,6 +487,7 @@ def simulate_continuous(
     anchor = np.column_stack([ga0, th0, a0])  # edge states (gamma, theta, a) at the anchor
     y = np.concatenate([y0[:n], np.zeros(n + 1)])  # [x | int (xs - c)^2 | int |u|^2]
     t = 0.0
+    check_switches(cmd, T, engine="continuous")
     breakpoints = np.append(cmd.switching_times(0.0, T), T)
     traj = ClosedWeightTrajectory(n, m, closed.basis)
     events = EventLog()
@@ -594,6 +595,13 @@ def simulate_continuous(
                     roots[q] = brentq(g, lo, hi, xtol=opts.root_xtol, rtol=4 * np.finfo(float).eps)
                     stats["root_solves"] += 1
             t_star = float(roots.min())
+            if t_star >= T:  # a root at the horizon lies outside [0, T): no event (as the other engines)
+                if opts.store:
+                    traj.append(dense, t_new)
+                h_prev = t_new - t_old
+                t, y = t_new, solver.y.copy()
+                anchor = seg.edge_states(t)
+                break
             y_star = dense(t_star)
             y_star = np.asarray(y_star, dtype=float)
             if general:

@@ -41,6 +41,7 @@ from hybrid_oc.automaton import HybridAutomaton
 from hybrid_oc.closedform.options import ExactOptions
 from hybrid_oc.engines._budget import budget_exceeded, report_progress
 from hybrid_oc.errors import ConfigError, SimulationError
+from hybrid_oc.limits import MAX_PRECISE_SWITCHES, check_horizon, check_switches
 from hybrid_oc.precise.machine import CHECK, CROSS, KINK, PreciseMachine
 from hybrid_oc.precise.numbers import MPNumbers
 from hybrid_oc.precise.options import PreciseOptions
@@ -108,6 +109,8 @@ def simulate_precise(
     T = nums.num(horizon, "horizon")
     if not (nums.ctx.isfinite(T) and T > 0):
         raise ConfigError(f"`horizon` must be > 0 and finite (got {horizon!r}).")
+    check_horizon(float(T))
+    check_switches(automaton.command, float(T), engine="precise", limit=MAX_PRECISE_SWITCHES)
     x0_mp = nums.vector(x0, automaton.n, "x0")
     x0_float = np.array([float(v) for v in x0_mp])
     start_cpu = _time.process_time()

@@ -18,6 +18,7 @@ times within ``time_tol``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,6 +59,9 @@ class Certification:
         Largest ``|t_double - t_precise|`` over the certified events (``mode="time"``).
     n_double, n_precise : int
         Events of each sequence in the compared window ``[0, min(t_final))``.
+    t_double, t_compared : float
+        The time the double run reached, and the end of the compared window (the smaller
+        of it and the reference's ``t_final``): :attr:`complete` needs them equal.
     well_posed_events : int
         :meth:`PreciseResult.first_ill_posed_event`: from there on a float64 engine cannot
         be expected to follow exact arithmetic (near ties that are not true ties).
@@ -83,11 +87,20 @@ class Certification:
     well_posed_events: int
     precise: dict = field(default_factory=dict)
     robust_events: int | None = None
+    t_double: float = math.nan
+    t_compared: float = math.nan
 
     @property
     def complete(self) -> bool:
-        """Whether the whole double sequence is certified."""
-        return self.first_difference is None
+        """Whether the whole double sequence is certified: no difference, and the reference
+        reached the time the double run reached (a reference that stopped early, by its
+        event budget or a shorter horizon, certifies only its window ``[0, t_compared)``)."""
+        return self.first_difference is None and self.covers_run
+
+    @property
+    def covers_run(self) -> bool:
+        """Whether the compared window is the whole double run (``t_compared >= t_double``)."""
+        return not (self.t_compared < self.t_double)
 
     @property
     def last_certified_index(self) -> int:
@@ -111,6 +124,8 @@ class Certification:
             "n_precise": self.n_precise,
             "well_posed_events": self.well_posed_events,
             "complete": self.complete,
+            "t_double": self.t_double,
+            "t_compared": self.t_compared,
             "robust_events": self.robust_events,
             "precise": {k: v for k, v in self.precise.items() if not k.startswith("_")},
         }
@@ -294,6 +309,8 @@ def certify_events(
         well_posed_events=precise.first_ill_posed_event(),
         precise=summary,
         robust_events=robust_events,
+        t_double=float(t_final),
+        t_compared=float(t_end),
     )
 
 

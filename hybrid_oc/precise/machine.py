@@ -162,9 +162,10 @@ class PreciseMachine:
         self.kink_window = nums.num(kw)
         # ---- command switches (mp), generic over the command's closed form
         self.switches: list = []
+        self._cmd_starts: list = []  # the command's filter states per half period (mp)
         tt = nums.zero
         while True:
-            _, te = cmd.expansion(tt, num=num, exp=nums.exp)
+            _, te = cmd.expansion(tt, num=num, exp=nums.exp, starts=self._cmd_starts)
             if not te < horizon:
                 break
             self.switches.append(te)
@@ -226,7 +227,7 @@ class PreciseMachine:
 
     def command_at(self, t: Any) -> tuple[dict, Any]:
         if self._cmd_cache is None or self._cmd_cache[0] != t:
-            ep, te = self.aut.command.expansion(t, num=self.nums.num, exp=self.nums.exp)
+            ep, te = self.aut.command.expansion(t, num=self.nums.num, exp=self.nums.exp, starts=self._cmd_starts)
             g = mpe.grouped({k: v for k, v in ep.items() if v != 0})
             self._cmd_cache = (t, g, te)
         return self._cmd_cache[1], self._cmd_cache[2]
