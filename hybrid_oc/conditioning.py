@@ -528,15 +528,16 @@ def assess(
     dt = np.asarray(dt, float)
     # near-tangent crossings: the uncertainty window reaches back to the node's own
     # previous broadcast (or t = 0), where the linear error model no longer holds
+    notes: list[str] = []
     if K and engine != "sampled":
         grazing_mask = grazing_mask | (safety * dt >= _own_gap(t, node))
         # near-tangent crossings the trajectory turns back from: gone under a state error
         # above the overshoot s^2 / (2 |e''|), and their time uncertain by sqrt(2 err / |e''|)
-        curved, dt_curve = _curvature_grazes(arc, t, node, slope, err, safety, grazing_mask)
+        curved, dt_curve = _curvature_grazes(arc, t, node, slope, err, safety, grazing_mask, notes)
         grazing_mask = grazing_mask | curved
         dt = np.maximum(dt, dt_curve)
-    notes: list[str] = []
     flags: list[tuple[int, float, str]] = []  # (event index, time, reason)
+    n_silent = 0  # grazes that produced no event (_silent_grazes)
 
     # ---- grazing
     g_idx = np.flatnonzero(grazing_mask)
@@ -560,6 +561,13 @@ def assess(
             _near_misses(
                 arc, t, node, jump, xb, dt, err_fn, safety, kinds, near_list, flags, notes, max_listed
             )
+            silent = _silent_grazes(arc, t, node, xb, err_fn, safety, notes)
+            if silent:
+                first = min(silent, key=lambda d: d["time"])
+                # the events from there on are uncertain (one more may have existed)
+                flags.append((int(np.searchsorted(t, first["time"])), first["time"], "grazing"))
+                grazing_list = tuple(sorted([*grazing_list, *silent], key=lambda d: d["time"]))[:max_listed]
+                n_silent = len(silent)
     near_list.sort(key=lambda d: d["time"])
 
     # ---- threshold ties
@@ -594,7 +602,7 @@ def assess(
         near_ties=int(sum(v for k, v in kinds.items() if k not in _NOT_ILL_POSED)),
         near_tie_kinds=kinds,
         near_tie_list=tuple(near_list[:max_listed]),
-        grazing=int(g_idx.size),
+        grazing=int(g_idx.size) + n_silent,
         grazing_list=grazing_list,
         threshold_ties=tie_counts,
         threshold_tie_list=tuple(tie_list),
@@ -739,8 +747,13 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
         })  # fmt: skip
 
 
-#: Most events whose curvature :func:`_curvature_grazes` estimates, times the node count.
+#: Most state values (events x (n + 3 m)) :func:`_curvature_grazes` evaluates.
 _CURVATURE_BUDGET = 20_000_000
+#: A generous bound on ``|e''|`` [state / s^2] that decides which crossings are slow enough
+#: to graze: only ``|s| <= sqrt(2 CURVATURE_SCALE safety err)`` can (for the exact engine
+#: ``|s| <~ 5e-4``, for the continuous one ``<~ 0.08``); the paper's loops have
+#: ``|e''| <~ 1e3``.
+CURVATURE_SCALE = 1e6
 
 
 def _curvature_grazes(
@@ -751,6 +764,7 @@ def _curvature_grazes(
     err: np.ndarray,
     safety: float,
     grazing: np.ndarray,
+    notes: list[str],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Crossings whose existence is below the state error, and their time uncertainty.
 
@@ -760,19 +774,23 @@ def _curvature_grazes(
     the engine's size can remove the crossing (or add one): the event is grazing. Its
     time is then uncertain by ``sqrt(2 err / |e''|)``, not only ``err / |s|``.
     ``e''`` is the left difference of ``u_i`` over ``h`` inside the event's own flow
-    segment. Events are taken by decreasing ``err / |s|`` up to a budget of
-    :data:`_CURVATURE_BUDGET` evaluated states (ample for the slow crossings at stake).
+    segment. Only crossings slow enough to graze under :data:`CURVATURE_SCALE` are
+    examined, by decreasing ``err / |s|``, up to :data:`_CURVATURE_BUDGET` evaluated
+    values (a note says when the budget cut the list).
     """
     K = t.size
     mask = np.zeros(K, dtype=bool)
     dt = np.zeros(K)
-    n = int(arc.network.n)
-    ok = np.isfinite(slope) & (np.abs(slope) > 0) & ~grazing & np.isfinite(err)
+    n, m = int(arc.network.n), int(arc.network.m)
+    with np.errstate(invalid="ignore"):
+        slow = np.abs(slope) <= np.sqrt(2.0 * CURVATURE_SCALE * safety * err)
+    ok = np.isfinite(slope) & (np.abs(slope) > 0) & ~grazing & np.isfinite(err) & slow
     cand = np.flatnonzero(ok)
-    if cand.size == 0 or getattr(arc, "trajectory", None) is None:
+    if cand.size == 0 or arc.trajectory is None:
         return mask, dt
-    cap = max(64, _CURVATURE_BUDGET // max(n, 1))
+    cap = max(16, _CURVATURE_BUDGET // (n + 3 * m))
     if cand.size > cap:
+        notes.append(f"curvature check of slow crossings limited to the {cap} slowest of {cand.size}")
         cand = cand[np.argsort(-(err[cand] / np.abs(slope[cand])), kind="stable")[:cap]]
     jt = np.unique(np.asarray(arc.jump_times, float))
     tk = t[cand]
@@ -787,13 +805,10 @@ def _curvature_grazes(
     cand, tk, h = cand[order], tk[order], h[order]
     back = tk - h
     border = np.argsort(back, kind="stable")
-    try:
-        with np.errstate(all="ignore"):
-            u_left = arc.u_left(tk)[np.arange(cand.size), node[cand]]
-            u_back = np.empty(cand.size)
-            u_back[border] = arc.u(back[border])[np.arange(cand.size), node[cand][border]]
-    except Exception:  # an arc that cannot be evaluated (store=False): no curvature check
-        return mask, dt
+    with np.errstate(all="ignore"):
+        u_left = arc.u_left(tk)[np.arange(cand.size), node[cand]]
+        u_back = np.empty(cand.size)
+        u_back[border] = arc.u(back[border])[np.arange(cand.size), node[cand][border]]
     s = slope[cand]
     curv = (u_left - u_back) / h
     inward = np.isfinite(curv) & (np.sign(curv) == -np.sign(s)) & (curv != 0)
@@ -839,6 +854,94 @@ def _xs_left(
 
 
 _DENSE_LIMIT = 50_000_000  # values of x evaluated for the near-miss / margin checks
+
+
+#: Grid step of the scan for grazes that produced no event [s] (each candidate refined).
+GRAZE_SCAN_DT = 1e-3
+#: Most state values (samples x n) that scan evaluates: about 1-2 s of arc evaluation;
+#: beyond it the step grows (and a note says so).
+GRAZE_SCAN_BUDGET = 1_000_000
+#: Most candidate maxima refined by a bounded maximisation (each about 30 evaluations).
+MAX_GRAZE_REFINEMENTS = 200
+
+
+def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, err_fn: Any, safety: float,
+                   notes: list[str]) -> list[dict[str, Any]]:  # fmt: skip
+    """Near-grazes that produced no event: local maxima of ``|x_i - xs_i|`` between two
+    broadcasts of node ``i`` that stay within ``safety err`` of ``delta`` (an error of the
+    engine's size could have made them a crossing), or exceed it (a crossing the engine
+    missed). ``|x_i - xs_i|`` is scanned on a grid of :data:`GRAZE_SCAN_DT` (coarser when
+    ``n x samples`` exceeds :data:`GRAZE_SCAN_BUDGET`) and every grid maximum that could come within
+    the margin (its second difference added) is refined by a bounded maximisation of the
+    arc's own dense state."""
+    T = float(arc.t_final)
+    n = int(arc.network.n)
+    delta = float(arc.delta)
+    if not T > 0 or n == 0:
+        return []
+    want = int(math.ceil(T / GRAZE_SCAN_DT)) + 1
+    pts = int(min(want, max(3, GRAZE_SCAN_BUDGET // max(n, 1))))
+    if pts < want:
+        notes.append(f"no-event graze scan at a step of {T / (pts - 1):.3g} s ({n} nodes)")
+    grid = np.linspace(0.0, T, pts)
+    x0 = np.asarray(arc.x0, float)
+    per_node = [t[node == i] for i in range(n)]
+    own = np.stack([np.searchsorted(ti, grid, side="right") for ti in per_node], axis=1)
+    chunk = max(8, 2_000_000 // max(n, 1))
+    cands: list[tuple[int, int]] = []  # (grid row, node)
+    for lo in range(1, pts - 1, chunk):
+        a, b = lo - 1, min(pts, lo + chunk + 1)
+        tq = grid[a:b]
+        with np.errstate(all="ignore"):
+            x = np.atleast_2d(arc.x(tq))
+            e = np.abs(x - _xs_left(tq, t, node, xb, x0))
+            err = err_fn(x)
+        mid = e[1:-1]
+        second = np.abs(e[:-2] - 2.0 * mid + e[2:])
+        peak = (mid >= e[:-2]) & (mid >= e[2:]) & (own[a + 2 : b] == own[a : b - 2])
+        near = peak & (mid + second + safety * err[1:-1] >= delta)
+        rows, cols = np.nonzero(near)
+        vals = mid[rows, cols].tolist()
+        cands += [(c, a + 1 + r, v) for r, c, v in zip(rows.tolist(), cols.tolist(), vals, strict=True)]
+    if not cands:
+        return []
+    from scipy.optimize import minimize_scalar
+
+    # one graze per run of consecutive grid maxima of a node (a plateau just below delta
+    # is one episode), refined at its highest sample
+    cands.sort()
+    runs: list[tuple[int, int, float]] = []
+    best: tuple[int, int, float] | None = None
+    last = -2
+    for c, r, v in cands:
+        if best is not None and c == best[0] and r <= last + 1 and own[r, c] == own[last, c]:
+            if v > best[2]:
+                best = (c, r, v)
+        else:
+            if best is not None:
+                runs.append((best[1], best[0], best[2]))
+            best = (c, r, v)
+        last = r
+    if best is not None:
+        runs.append((best[1], best[0], best[2]))
+    if len(runs) > MAX_GRAZE_REFINEMENTS:  # the highest maxima first
+        notes.append(f"no-event graze scan refined the {MAX_GRAZE_REFINEMENTS} highest of {len(runs)} candidates")
+        runs = sorted(runs, key=lambda r: -r[2])[:MAX_GRAZE_REFINEMENTS]
+    found: list[dict[str, Any]] = []
+    for r, i, _ in runs:
+        lo_t, hi_t = float(grid[r - 1]), float(grid[r + 1])
+        xs_i = float(_xs_left(np.array([grid[r]]), t, node, xb, x0)[0, i])
+
+        def neg(tt: float, i: int = i, xs_i: float = xs_i) -> float:
+            return -abs(float(arc.x(tt)[i]) - xs_i)
+
+        res = minimize_scalar(neg, bounds=(lo_t, hi_t), method="bounded", options={"xatol": 1e-12})
+        t_pk = float(res.x)
+        x_pk = arc.x(t_pk)
+        gap = delta + float(res.fun)  # delta - peak
+        if abs(gap) <= safety * float(np.atleast_1d(err_fn(x_pk))[i]):
+            found.append({"event": None, "time": t_pk, "node": int(i), "gap": gap})
+    return found
 
 
 def _near_misses(

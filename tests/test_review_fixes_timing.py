@@ -88,3 +88,19 @@ def test_a_crossing_whose_existence_is_below_the_state_error_is_grazing():
     # a well-separated crossing with the same curvature stays well posed
     steep = hoc.simulate_exact(aut, [0.9, 1.0000617282344577], 10.6)
     assert len(steep.events) and assess(steep).grazing == 0
+
+
+def test_a_graze_that_produced_no_event_is_flagged():
+    from hybrid_oc.conditioning import assess
+
+    net = hoc.Network(2, [(0, 1)], leaders=[0])
+    aut = hoc.HybridAutomaton(net, hoc.FilteredSquareWave(), hoc.StaticCoupling(1.0), delta=0.1)
+    arc = hoc.simulate_exact(aut, [0.9950617282344577, 1.0000617282344577], 10.6)  # one ulp above
+    assert len(arc.events) == 0
+    cond = assess(arc)
+    assert not cond.well_posed and cond.first_ill_posed_reason == "grazing"
+    (g,) = cond.grazing_list
+    assert g["event"] is None and g["node"] == 0 and abs(g["time"] - 10.0842759644) < 1e-3
+    assert 0 <= g["gap"] < 1e-13
+    # without the scans (near_misses=False) the same arc reads as well posed
+    assert assess(arc, near_misses=False).well_posed
