@@ -553,18 +553,7 @@ def run_one(
     """
     from hybrid_oc.simulate import simulate
 
-    row: dict[str, Any] = {
-        "run_id": run.run_id,
-        "label": _neutral(run.label),
-        "base": _neutral(run.base_label()),
-        "engine": run.engine or "",
-        "Ts": run.Ts,
-        "status": "ok",
-        "error_type": "",
-        "error_message": "",
-    }
-    for k, v in run.overrides.items():
-        row[f"p.{k}"] = _fmt(v)
+    row = _run_row(run, "ok", "", "")
     t0 = time.perf_counter()
     try:
         sc = build_scenario(run)
@@ -1159,22 +1148,26 @@ def _row_done(row: Mapping[str, str], extras: Sequence[str]) -> bool:
     return set(extras) <= set(have.split(";"))
 
 
-def _failed_row(run: RunSpec, exc: BaseException, message: str | None = None) -> dict[str, Any]:
-    """The ``error`` row of a run whose worker gave no row (died, unpicklable result, ...):
-    its parameters, and why."""
+def _run_row(run: RunSpec, status: str, error_type: str, error_message: str) -> dict[str, Any]:
+    """The head of a run's row: its id, label, base, engine, grid, status and parameters."""
     row: dict[str, Any] = {
         "run_id": run.run_id,
         "label": _neutral(run.label),
         "base": _neutral(run.base_label()),
         "engine": run.engine or "",
         "Ts": run.Ts,
-        "status": "error",
-        "error_type": type(exc).__name__,
-        "error_message": _neutral(message or str(exc) or repr(exc)),
+        "status": status,
+        "error_type": error_type,
+        "error_message": _neutral(error_message),
     }
     for k, v in run.overrides.items():
         row[f"p.{k}"] = _fmt(v)
     return row
+
+
+def _failed_row(run: RunSpec, exc: BaseException, message: str | None = None) -> dict[str, Any]:
+    """The ``error`` row of a run whose worker gave no row (died, unpicklable result, ...)."""
+    return _run_row(run, "error", type(exc).__name__, message or str(exc) or repr(exc))
 
 
 def _run_on(executor: cf.Executor, todo: Sequence[RunSpec], extras: Sequence[str], arc_dir: str | None,

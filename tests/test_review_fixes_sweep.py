@@ -130,6 +130,18 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
+def _terminate(proc: subprocess.Popen) -> str:
+    """SIGTERM to ``proc`` alone; its stderr once it exited with 128 + SIGTERM."""
+    proc.send_signal(signal.SIGTERM)
+    try:
+        err = proc.communicate(timeout=60)[1]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    return err
+
+
 def _alive(pid: int) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -165,13 +177,7 @@ def test_sigterm_to_the_sweep_alone_stops_its_workers_and_keeps_rows(tmp_path):
         time.sleep(0.2)
     kids = _children(proc.pid)
     assert kids, "the sweep started no workers"
-    proc.send_signal(signal.SIGTERM)
-    try:
-        err = proc.communicate(timeout=60)[1]
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        raise
-    assert proc.returncode == 128 + signal.SIGTERM, err
+    err = _terminate(proc)
     assert "interrupted" in err
     time.sleep(0.5)
     assert not [k for k in kids if _alive(k)], "workers outlived the sweep"
@@ -204,14 +210,8 @@ def test_sensitivity_sigterm_writes_its_json_and_drops_the_old_outputs(tmp_path)
         time.sleep(0.2)
     time.sleep(2.0)
     t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    try:
-        err = proc.communicate(timeout=60)[1]
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        raise
+    _terminate(proc)
     assert time.monotonic() - t0 < 30, "the ensemble ran on after SIGTERM"
-    assert proc.returncode == 128 + signal.SIGTERM, err
     doc = (out / "sensitivity.json").read_text()
     assert '"interrupted"' in doc and "older run" not in doc
     assert not (out / "predictability.png").exists()

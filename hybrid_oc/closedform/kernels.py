@@ -2076,34 +2076,32 @@ def _record_op(ks, t, kind, arg):  # pragma: no cover - compiled
     ks.isc[N_OPS] = k + 1
 
 
+@njit(cache=True, inline="always")
+def _prefetch_around(ks, i):  # pragma: no cover - compiled
+    """Node ``i``'s record and row, and the first line of each of its edge records."""
+    lo = ks.indptr[i]
+    prefetch(ks.node_anchor, i)
+    prefetch(ks.u_coef, i)
+    prefetch(ks.xs, i)
+    prefetch(ks.version, i)
+    prefetch(ks.indptr, i)
+    prefetch(ks.dst, lo)
+    prefetch(ks.einfo, lo)
+    prefetch(ks.rev, lo)
+    for e in range(lo, ks.indptr[i + 1]):
+        prefetch(ks.edge_anchor, e)
+        prefetch(ks.weight_coef, e)
+
+
 @njit(cache=True)
 def prefetch_node(ks, i):  # pragma: no cover - compiled
     """Prefetch what a jump of node ``i`` reads first: its record, its neighbours' records
     and the first line of every edge record around them (a hint: no value changes).
     Issued for the queue's next event while the current one is computed, it hides part
     of the memory latency of large networks (about 6 % per event at n = 10^5)."""
-    prefetch(ks.node_anchor, i)
-    prefetch(ks.u_coef, i)
-    prefetch(ks.xs, i)
-    prefetch(ks.version, i)
-    prefetch(ks.indptr, i)
-    prefetch(ks.dst, ks.indptr[i])
-    prefetch(ks.einfo, ks.indptr[i])
+    _prefetch_around(ks, i)
     for e in range(ks.indptr[i], ks.indptr[i + 1]):
-        prefetch(ks.edge_anchor, e)
-        prefetch(ks.weight_coef, e)
-        j = ks.dst[e]
-        prefetch(ks.node_anchor, j)
-        prefetch(ks.u_coef, j)
-        prefetch(ks.xs, j)
-        prefetch(ks.version, j)
-        prefetch(ks.indptr, j)
-        prefetch(ks.dst, ks.indptr[j])
-        prefetch(ks.einfo, ks.indptr[j])
-        prefetch(ks.rev, ks.indptr[j])
-        for f in range(ks.indptr[j], ks.indptr[j + 1]):
-            prefetch(ks.edge_anchor, f)
-            prefetch(ks.weight_coef, f)
+        _prefetch_around(ks, ks.dst[e])
 
 
 @njit(cache=True)
