@@ -179,7 +179,9 @@ class Conditioning:
         No near tie, no grazing event, no consequential threshold tie.
     first_ill_posed_event : int or None
         Index into the event table of the first event whose time or effect is ambiguous
-        (a tie in the initial state gives 0); ``None`` when well posed.
+        (a tie in the initial state gives 0; a doubt after the last event, such as a graze
+        without an event, the last event, or 0 in a run without events); ``None`` when
+        well posed.
     first_ill_posed_time : float or None
         Its time (0.0 for a tie in the initial state).
     first_ill_posed_reason : str or None
@@ -202,9 +204,11 @@ class Conditioning:
     near_tie_list : tuple of dict
         The first few near ties (time, kind, nodes, events, gap, allowance).
     grazing : int
-        Events with zero (or non-finite) slope.
+        Events with zero (or non-finite) slope, crossings whose existence is below the
+        state error, and grazes that produced no event.
     grazing_list : tuple of dict
-        The first few.
+        The first few (``"event": None`` and the ``gap`` to ``delta`` for a graze without
+        an event).
     threshold_ties : dict
         ``{"delta": count, "eps": count, ...}`` (directed edges with a tie right after a
         jump that changed them) and ``"consequential_delta"`` / ``"consequential_eps"``
@@ -565,7 +569,8 @@ def assess(
             if silent:
                 first = min(silent, key=lambda d: d["time"])
                 # the events from there on are uncertain (one more may have existed)
-                flags.append((int(np.searchsorted(t, first["time"])), first["time"], "grazing"))
+                # as margin_unfired: a doubt after the last event points at the last event
+                flags.append((min(int(np.searchsorted(t, first["time"])), max(K - 1, 0)), first["time"], "grazing"))
                 grazing_list = tuple(sorted([*grazing_list, *silent], key=lambda d: d["time"]))[:max_listed]
                 n_silent = len(silent)
     near_list.sort(key=lambda d: d["time"])
@@ -843,14 +848,34 @@ def _xs_left(
     t_query: np.ndarray, t: np.ndarray, node: np.ndarray, xb: np.ndarray, x0: np.ndarray
 ) -> np.ndarray:
     """``xs(t^-)`` (broadcasts strictly before ``t_query``), shape (Q, n)."""
-    n = x0.size
-    out = np.empty((t_query.size, n))
-    for i in range(n):
-        sel = node == i
-        ti, vi = t[sel], xb[sel]
+    return _Broadcasts(t, node, xb, x0).left(t_query)
+
+
+class _Broadcasts:
+    """Each node's broadcast times and values, grouped once (``O(K log K)``)."""
+
+    def __init__(self, t: np.ndarray, node: np.ndarray, xb: np.ndarray, x0: np.ndarray) -> None:
+        n = x0.size
+        order = np.argsort(node, kind="stable")  # by node, in time order within a node
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(node, minlength=n))])
+        self.times = [t[order[bounds[i] : bounds[i + 1]]] for i in range(n)]
+        self.values = [xb[order[bounds[i] : bounds[i + 1]]] for i in range(n)]
+        self.x0 = x0
+
+    def left_node(self, i: int, t_query: np.ndarray) -> np.ndarray:
+        """``xs_i(t^-)`` at ``t_query``."""
+        ti, vi = self.times[i], self.values[i]
+        if vi.size == 0:
+            return np.full(np.shape(t_query), self.x0[i])
         k = np.searchsorted(ti, t_query, side="left") - 1
-        out[:, i] = x0[i] if vi.size == 0 else np.where(k >= 0, vi[np.maximum(k, 0)], x0[i])
-    return out
+        return np.where(k >= 0, vi[np.maximum(k, 0)], self.x0[i])
+
+    def left(self, t_query: np.ndarray) -> np.ndarray:
+        """``xs(t^-)`` at ``t_query``, shape (Q, n)."""
+        out = np.empty((t_query.size, self.x0.size))
+        for i in range(self.x0.size):
+            out[:, i] = self.left_node(i, t_query)
+        return out
 
 
 _DENSE_LIMIT = 50_000_000  # values of x evaluated for the near-miss / margin checks
@@ -858,11 +883,12 @@ _DENSE_LIMIT = 50_000_000  # values of x evaluated for the near-miss / margin ch
 
 #: Grid step of the scan for grazes that produced no event [s] (each candidate refined).
 GRAZE_SCAN_DT = 1e-3
-#: Most state values (samples x n) that scan evaluates: about 1-2 s of arc evaluation;
+#: Most state values (samples x n) that scan evaluates (about 0.2-0.5 s of arc evaluation);
 #: beyond it the step grows (and a note says so).
-GRAZE_SCAN_BUDGET = 1_000_000
-#: Most candidate maxima refined by a bounded maximisation (each about 30 evaluations).
-MAX_GRAZE_REFINEMENTS = 200
+GRAZE_SCAN_BUDGET = 300_000
+#: Most candidate maxima refined by a bounded maximisation (each about 30 evaluations of
+#: one node's state).
+MAX_GRAZE_REFINEMENTS = 64
 
 
 def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, err_fn: Any, safety: float,
@@ -872,8 +898,8 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
     engine's size could have made them a crossing), or exceed it (a crossing the engine
     missed). ``|x_i - xs_i|`` is scanned on a grid of :data:`GRAZE_SCAN_DT` (coarser when
     ``n x samples`` exceeds :data:`GRAZE_SCAN_BUDGET`) and every grid maximum that could come within
-    the margin (its second difference added) is refined by a bounded maximisation of the
-    arc's own dense state."""
+    the margin (its second difference added), the :data:`MAX_GRAZE_REFINEMENTS` highest
+    first, is refined by a bounded maximisation of the node's own dense state."""
     T = float(arc.t_final)
     n = int(arc.network.n)
     delta = float(arc.delta)
@@ -883,10 +909,11 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
     pts = int(min(want, max(3, GRAZE_SCAN_BUDGET // max(n, 1))))
     if pts < want:
         notes.append(f"no-event graze scan at a step of {T / (pts - 1):.3g} s ({n} nodes)")
+    if arc.trajectory is None:  # store=False: nothing to scan
+        return []
     grid = np.linspace(0.0, T, pts)
-    x0 = np.asarray(arc.x0, float)
-    per_node = [t[node == i] for i in range(n)]
-    own = np.stack([np.searchsorted(ti, grid, side="right") for ti in per_node], axis=1)
+    bc = _Broadcasts(t, node, xb, np.asarray(arc.x0, float))
+    own = np.stack([np.searchsorted(ti, grid, side="right") for ti in bc.times], axis=1)
     chunk = max(8, 2_000_000 // max(n, 1))
     cands: list[tuple[int, int]] = []  # (grid row, node)
     for lo in range(1, pts - 1, chunk):
@@ -894,7 +921,7 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
         tq = grid[a:b]
         with np.errstate(all="ignore"):
             x = np.atleast_2d(arc.x(tq))
-            e = np.abs(x - _xs_left(tq, t, node, xb, x0))
+            e = np.abs(x - bc.left(tq))
             err = err_fn(x)
         mid = e[1:-1]
         second = np.abs(e[:-2] - 2.0 * mid + e[2:])
@@ -905,7 +932,6 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
         cands += [(c, a + 1 + r, v) for r, c, v in zip(rows.tolist(), cols.tolist(), vals, strict=True)]
     if not cands:
         return []
-    from scipy.optimize import minimize_scalar
 
     # one graze per run of consecutive grid maxima of a node (a plateau just below delta
     # is one episode), refined at its highest sample
@@ -927,20 +953,39 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
     if len(runs) > MAX_GRAZE_REFINEMENTS:  # the highest maxima first
         notes.append(f"no-event graze scan refined the {MAX_GRAZE_REFINEMENTS} highest of {len(runs)} candidates")
         runs = sorted(runs, key=lambda r: -r[2])[:MAX_GRAZE_REFINEMENTS]
+    # refine all candidates together: 33 samples of each one's window per round, the
+    # window shrunk 16-fold around the highest sample (8 rounds: ~1e-11 of the grid step)
+    R = len(runs)
+    r_idx = np.array([r for r, _, _ in runs])
+    nodes_r = np.array([i for _, i, _ in runs])
+    lo_w, hi_w = grid[r_idx - 1].astype(float), grid[r_idx + 1].astype(float)
+    xs_r = np.array([bc.left_node(int(i), np.array([grid[r]]))[0] for r, i, _ in runs])
+    cols, col_of = np.unique(nodes_r, return_inverse=True)
+    frac = np.linspace(0.0, 1.0, 33)
+    peak_t, peak_e, peak_x = np.empty(R), np.empty(R), np.empty(R)
+    for _ in range(8):
+        pts_r = lo_w[:, None] + (hi_w - lo_w)[:, None] * frac[None, :]
+        vals = np.empty((R, frac.size))
+        for c, i in enumerate(cols.tolist()):  # each node's own state at its own points only
+            mine = np.flatnonzero(col_of == c)
+            flat = pts_r[mine].ravel()
+            order = np.argsort(flat, kind="stable")
+            out = np.empty(flat.size)
+            with np.errstate(all="ignore"):
+                out[order] = arc.trajectory.evaluate(flat[order], rows=np.array([i]))[:, 0]
+            vals[mine] = out.reshape(mine.size, frac.size)
+        e = np.abs(vals - xs_r[:, None])
+        k = np.argmax(e, axis=1)
+        peak_t = pts_r[np.arange(R), k]
+        peak_e = e[np.arange(R), k]
+        peak_x = vals[np.arange(R), k]
+        step = (hi_w - lo_w) / (frac.size - 1)
+        lo_w, hi_w = np.maximum(lo_w, peak_t - step), np.minimum(hi_w, peak_t + step)
+    gap = delta - peak_e
+    err_pk = np.broadcast_to(np.asarray(err_fn(peak_x), float), (R,))
     found: list[dict[str, Any]] = []
-    for r, i, _ in runs:
-        lo_t, hi_t = float(grid[r - 1]), float(grid[r + 1])
-        xs_i = float(_xs_left(np.array([grid[r]]), t, node, xb, x0)[0, i])
-
-        def neg(tt: float, i: int = i, xs_i: float = xs_i) -> float:
-            return -abs(float(arc.x(tt)[i]) - xs_i)
-
-        res = minimize_scalar(neg, bounds=(lo_t, hi_t), method="bounded", options={"xatol": 1e-12})
-        t_pk = float(res.x)
-        x_pk = arc.x(t_pk)
-        gap = delta + float(res.fun)  # delta - peak
-        if abs(gap) <= safety * float(np.atleast_1d(err_fn(x_pk))[i]):
-            found.append({"event": None, "time": t_pk, "node": int(i), "gap": gap})
+    for q in np.flatnonzero(np.abs(gap) <= safety * err_pk):
+        found.append({"event": None, "time": float(peak_t[q]), "node": int(nodes_r[q]), "gap": float(gap[q])})
     return found
 
 

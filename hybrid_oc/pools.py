@@ -2,8 +2,8 @@
 
 ``concurrent.futures.ProcessPoolExecutor.shutdown`` waits for the runs in flight, even
 with ``cancel_futures=True``, and a pool whose parent is killed leaves its workers
-blocked forever. :class:`OwnPool` knows its workers (the child processes started after
-it) and :meth:`OwnPool.stop` terminates them. Its workers ignore SIGINT: Ctrl-C reaches
+blocked forever. :class:`OwnPool` knows its workers (each reports its pid when it
+starts) and :meth:`OwnPool.stop` terminates them, and no other process. Its workers ignore SIGINT: Ctrl-C reaches
 the whole process group, and only the parent decides what an interruption means (it
 keeps the rows written so far and stops the pool).
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import multiprocessing
+import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -55,18 +56,20 @@ def terminate_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
-def _worker_init() -> None:
+def _worker_init(pids: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    pids.put(os.getpid())  # the pool's parent terminates exactly these on stop()
 
 
 class OwnPool:
     """A :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes that
-    can be stopped at once (:meth:`stop`)."""
+    can be stopped at once (:meth:`stop`). Each worker reports its pid when it starts, so
+    that :meth:`stop` terminates the pool's own workers and nothing else."""
 
     def __init__(self, workers: int) -> None:
-        self.before = set(multiprocessing.active_children())
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+        self.pids = multiprocessing.SimpleQueue()
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(self.pids,))
 
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> cf.Future:
         return self.pool.submit(fn, *args, **kwargs)
@@ -78,7 +81,10 @@ class OwnPool:
     def stop(self) -> None:
         """Drop the queued runs and terminate the workers now (the runs in flight are lost)."""
         self.pool.shutdown(wait=False, cancel_futures=True)
-        mine = [c for c in multiprocessing.active_children() if c not in self.before]
+        pids = set()
+        while not self.pids.empty():
+            pids.add(self.pids.get())
+        mine = [c for c in multiprocessing.active_children() if c.pid in pids]
         for child in mine:
             child.terminate()
         for child in mine:

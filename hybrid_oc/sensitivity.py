@@ -843,7 +843,8 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
     ``sensitivity.json``); 2: bad input (raised as :class:`ConfigError` when called with
     a namespace, printed on stderr when called with ``argv``); 1: an unexpected error
     and 130 (Ctrl-C) or 143 (SIGTERM): interrupted (both still write a
-    ``sensitivity.json`` saying so; the previous run's outputs are removed at the start).
+    ``sensitivity.json`` saying so, and remove the previous run's figures). Bad input
+    leaves the previous outputs as they were.
     """
     if args is None or not isinstance(args, argparse.Namespace):
         parser = argparse.ArgumentParser(prog="hybrid-oc")
@@ -864,8 +865,6 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
     resolve(args.scenario)  # an unknown scenario is refused before --out is created
     # checked before the ensemble runs: an unusable --out fails at once (exit code 2)
     out: Path = writable_dir(Path(args.out), name="--out", files=_OUTPUTS)
-    for name in _OUTPUTS:  # a run that dies must not leave the last run's results beside it
-        (out / name).unlink(missing_ok=True)
     overrides = {"horizon": args.horizon} if getattr(args, "horizon", None) is not None else {}
     try:
         with terminate_as_interrupt():
@@ -886,6 +885,8 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
     except (Exception, KeyboardInterrupt) as exc:  # still leaves a sensitivity.json
         interrupted = isinstance(exc, KeyboardInterrupt)
         out.mkdir(parents=True, exist_ok=True)
+        for name in _OUTPUTS[1:]:  # the last run's figures must not stand beside this failure
+            (out / name).unlink(missing_ok=True)
         doc = {
             "schema": SCHEMA,
             "scenario": str(args.scenario),

@@ -92,6 +92,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import csv
 import dataclasses
+import functools
 import hashlib
 import importlib
 import io
@@ -217,7 +218,7 @@ def _id_value(value: Any) -> Any:
 def _base_key(base: Any) -> Any:
     """The base as it enters a run id: a scenario file by its contents (editing the file
     makes new runs; moving it does not), anything else as given."""
-    if isinstance(base, str) and base.endswith(".toml"):
+    if isinstance(base, str) and base.endswith(".toml"):  # RunSpec.base_is_file
         try:
             data = Path(base).read_bytes()
         except OSError:  # a missing file: the run fails on it, keyed by its path
@@ -276,10 +277,11 @@ class RunSpec:
             if not isinstance(k, str):
                 raise ConfigError(f"override keys must be strings (got {k!r}).")
 
-    @property
+    @functools.cached_property
     def run_id(self) -> str:
-        """Stable hash (16 hex digits) of ``base`` (a scenario file: its contents),
-        ``overrides``, ``engine`` and ``Ts``; numbers by value (``1`` and ``1.0`` alike)."""
+        """Stable hash (16 hex digits) of ``base`` (a scenario file: its contents, read
+        once per spec), ``overrides``, ``engine`` and ``Ts``; numbers by value (``1`` and
+        ``1.0`` alike)."""
         key = {
             "base": _base_key(self.base),
             "overrides": _id_value(self.overrides),
@@ -287,6 +289,18 @@ class RunSpec:
             "Ts": _id_value(self.Ts),
         }
         return hashlib.sha256(_canonical(key).encode()).hexdigest()[:16]
+
+    @property
+    def legacy_run_id(self) -> str:
+        """The id tables written before 2026-12-15 used (the base's path, numbers as
+        written): :func:`run_sweep` re-keys such rows on resume (a TOML base's are run
+        again, since the file may have changed)."""
+        key = {"base": self.base, "overrides": self.overrides, "engine": self.engine, "Ts": self.Ts}
+        return hashlib.sha256(_canonical(key).encode()).hexdigest()[:16]
+
+    @property
+    def base_is_file(self) -> bool:
+        return isinstance(self.base, str) and self.base.endswith(".toml")
 
     def base_label(self) -> str:
         if isinstance(self.base, str):
@@ -1039,8 +1053,8 @@ def run_sweep(
         lines go to ``<csv stem>.progress.log``.
     resume : bool
         Skip runs with a valid ``ok``/``terminated`` row already in the CSV that has every
-        extra of the spec; ``False`` runs them all again. Rows of runs not in the spec
-        stay in the table either way.
+        extra of the spec; ``False`` removes the spec's own rows and runs them all again.
+        Rows of runs not in the spec stay in the table either way.
     trust_extras : bool
         Let a spec *file* run the code its ``extras`` name (:func:`load_spec`).
     validate : bool
@@ -1080,9 +1094,19 @@ def _run_locked(
     stale = out.with_name(out.name + ".tmp")
     if stale.exists():  # a rewrite cut by a crash; the CSV itself is intact
         stale.unlink()
-    # rows of other runs in the table are kept whatever ``resume`` says (no data lost)
+    # rows of other runs in the table are kept whatever ``resume`` says (no data lost);
+    # resume=False drops this spec's own rows first (its runs are all run again)
     old_header, old_rows, damaged = _scan(out)
     latest = {r["run_id"]: r for r in old_rows}
+    for run in spec.runs:  # rows keyed as before 2026-12-15
+        old = run.legacy_run_id
+        if old != run.run_id and old in latest:
+            row = latest.pop(old)
+            if run.run_id not in latest and not run.base_is_file:
+                latest[run.run_id] = {**row, "run_id": run.run_id}
+    if not resume:
+        for run in spec.runs:
+            latest.pop(run.run_id, None)
     done = {rid for rid, r in latest.items() if resume and _row_done(r, spec.extras)}
     if arc_dir is not None:  # --save-arcs: a row done without its arc file is run again for it
         done = {rid for rid in done if (Path(arc_dir) / f"{rid}.npz").exists()}
@@ -1206,10 +1230,15 @@ def _run_on_pool(workers: int, todo: Sequence[RunSpec], extras: Sequence[str], a
             pool = OwnPool(workers)
             live: dict[cf.Future, RunSpec] = {}
             broken: list[RunSpec] = []
+            dead = False  # the pool broke before a submission: no more runs go to it
             while pending or live:
-                while pending and len(live) < workers and not broken:
+                while pending and len(live) < workers and not broken and not dead:
                     run = pending.pop()
-                    live[pool.submit(run_one, run, extras=extras, arc_dir=arc_dir)] = run
+                    try:
+                        live[pool.submit(run_one, run, extras=extras, arc_dir=arc_dir)] = run
+                    except cf.process.BrokenProcessPool:  # it never ran: back in the queue
+                        pending.append(run)
+                        dead = True
                 if not live:
                     break
                 done, _ = cf.wait(live, return_when=cf.FIRST_COMPLETED)

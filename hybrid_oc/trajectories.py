@@ -405,7 +405,11 @@ class _LogEvaluator(_Stateless):
         # which of the edge states (record blocks v: 0 a, 1 theta, 2 gamma; rows a at n,
         # theta at n + m, gamma at n + 2 m) are asked for: only those are evaluated
         blocks = [(v, off) for v, off in ((2, n), (1, n + m), (0, n + 2 * m)) if np.any((idx >= off) & (idx < off + m))]
-        y = np.full((t.size, tr.size), np.nan)
+        # only the columns asked for are held (a few nodes of a large network stay small)
+        cols = np.unique(idx)
+        pos = np.full(tr.size, -1, dtype=np.int64)
+        pos[cols] = np.arange(cols.size)
+        y = np.full((t.size, cols.size), np.nan)
         nbu, nbw = self.u_basis.nb, self.weight_basis.nb
         block = max(1, 2_000_000 // max(want_x.size * nbu, want_e.size * 3 * nbw, 1))
         for lo in range(0, t.size, block):
@@ -415,7 +419,7 @@ class _LogEvaluator(_Stateless):
                 k = tr.node_log.lookup(tb, want_x)
                 s = tb[:, None] - time[k]
                 r = rec[k]
-                y[lo : lo + block, want_x] = r[..., NODE_X] + np.einsum(
+                y[lo : lo + block, pos[want_x]] = r[..., NODE_X] + np.einsum(
                     "knb,knb->kn", r[..., NODE_U:], self.u_basis.integrals(s)
                 )
             if want_e.size:
@@ -424,8 +428,10 @@ class _LogEvaluator(_Stateless):
                 B = self.weight_basis.values(tb[:, None] - time[k])
                 for v, off in blocks:  # record block v -> its rows of the layout
                     r = rec[k, v * nbw : (v + 1) * nbw]
-                    y[lo : lo + block, off + want_e] = np.einsum("keb,keb->ke", r, B)
-        return y[:, idx]
+                    p = pos[off + want_e]
+                    keep = p >= 0
+                    y[lo : lo + block, p[keep]] = np.einsum("keb,keb->ke", r, B)[:, keep]
+        return y[:, pos[idx]]
 
     def control_stats(
         self, tg: np.ndarray, tf: np.ndarray, t_left: np.ndarray

@@ -215,3 +215,28 @@ def test_sensitivity_sigterm_writes_its_json_and_drops_the_old_outputs(tmp_path)
     doc = (out / "sensitivity.json").read_text()
     assert '"interrupted"' in doc and "older run" not in doc
     assert not (out / "predictability.png").exists()
+
+
+def test_rows_keyed_the_old_way_are_rekeyed_or_rerun(tmp_path):
+    from hybrid_oc.sweep import _scan, _write_csv
+
+    def as_legacy(path, runs):
+        header, rows, _ = _scan(path)
+        legacy = {r.run_id: r.legacy_run_id for r in runs}
+        _write_csv(path, header, [{**row, "run_id": legacy[row["run_id"]]} for row in rows])
+
+    runs = (_quick(2.0), _quick(1.5))  # 2.0: an integral float, its id changed
+    assert runs[0].legacy_run_id != runs[0].run_id
+    out = tmp_path / "t.csv"
+    run_sweep(SweepSpec(runs, name="t"), out, executor=_Inline(), progress=False)
+    as_legacy(out, runs)
+    res = run_sweep(SweepSpec(runs, name="t"), out, executor=_Inline(), progress=False)
+    assert res.ran == 0 and len(read_table(out)) == 2
+    base = tmp_path / "ring5.toml"
+    base.write_text((ROOT / "examples" / "ring5_petc.toml").read_text())
+    trun = (RunSpec(str(base), {"horizon": 0.5}, engine="sampled"),)
+    out2 = tmp_path / "f.csv"
+    run_sweep(SweepSpec(trun, name="f"), out2, executor=_Inline(), progress=False)
+    as_legacy(out2, trun)
+    res = run_sweep(SweepSpec(trun, name="f"), out2, executor=_Inline(), progress=False)
+    assert res.ran == 1 and [r["run_id"] for r in read_table(out2)] == [trun[0].run_id]
