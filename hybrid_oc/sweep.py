@@ -215,10 +215,15 @@ def _id_value(value: Any) -> Any:
     return value
 
 
+def _is_file_base(base: Any) -> bool:
+    """Whether a run's base names a scenario file (``.toml``), not a named scenario."""
+    return isinstance(base, str) and base.endswith(".toml")
+
+
 def _base_key(base: Any) -> Any:
     """The base as it enters a run id: a scenario file by its contents (editing the file
     makes new runs; moving it does not), anything else as given."""
-    if isinstance(base, str) and base.endswith(".toml"):  # RunSpec.base_is_file
+    if _is_file_base(base):
         try:
             data = Path(base).read_bytes()
         except OSError:  # a missing file: the run fails on it, keyed by its path
@@ -300,7 +305,7 @@ class RunSpec:
 
     @property
     def base_is_file(self) -> bool:
-        return isinstance(self.base, str) and self.base.endswith(".toml")
+        return _is_file_base(self.base)
 
     def base_label(self) -> str:
         if isinstance(self.base, str):
