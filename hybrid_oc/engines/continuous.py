@@ -557,7 +557,38 @@ def simulate_continuous(
                 brackets = _rule_brackets(dense, n, rg, sub)
             else:
                 brackets = _crossing_brackets(dense, n, seg, speed, sub, stats, opts.exact_guard)
-            if not brackets:
+            t_star = math.inf
+            if brackets:
+                # Only brackets that can hold the earliest root (or tie with it) are solved.
+                min_hi = min(b[2] for b in brackets)
+                brackets = [b for b in brackets if b[1] <= min_hi + opts.tie_tol]
+                crossing = np.array([b[0] for b in brackets], dtype=np.int64)
+                roots = np.empty(crossing.size)
+                for q, (i, lo, hi, sgn) in enumerate(brackets):
+                    fi = row_function(dense, i)
+                    xs_i = float(seg.xs[i])
+
+                    if general:
+
+                        def g(tt: float, i=i, dense=dense, rg=rg) -> float:
+                            yy = np.asarray(dense(tt), dtype=float)
+                            eta_t = yy[2 * n + 1 :] if rg.n_eta else None
+                            return float(rg.values(tt, yy[:n], eta_t)[i])
+                    else:
+
+                        def g(tt: float, fi=fi, sgn=sgn, xs_i=xs_i) -> float:
+                            # the guard's branch that crosses (sgn is the side x_i moves to)
+                            return sgn * (fi(tt) - xs_i) - delta
+
+                    if g(lo) >= 0:
+                        roots[q] = lo
+                    elif g(hi) < 0:  # the two evaluation paths disagree by an ulp at a graze
+                        roots[q] = hi
+                    else:
+                        roots[q] = brentq(g, lo, hi, xtol=opts.root_xtol, rtol=4 * np.finfo(float).eps)
+                        stats["root_solves"] += 1
+                t_star = float(roots.min())
+            if not t_star < T:  # no crossing in this step, or one at the horizon (outside [0, T))
                 if opts.store:
                     traj.append(dense, t_new)
                 h_prev = t_new - t_old
@@ -566,42 +597,6 @@ def simulate_continuous(
                     anchor = seg.edge_states(t)
                     break
                 continue
-            # Only brackets that can hold the earliest root (or tie with it) are solved.
-            min_hi = min(b[2] for b in brackets)
-            brackets = [b for b in brackets if b[1] <= min_hi + opts.tie_tol]
-            crossing = np.array([b[0] for b in brackets], dtype=np.int64)
-            roots = np.empty(crossing.size)
-            for q, (i, lo, hi, sgn) in enumerate(brackets):
-                fi = row_function(dense, i)
-                xs_i = float(seg.xs[i])
-
-                if general:
-
-                    def g(tt: float, i=i, dense=dense, rg=rg) -> float:
-                        yy = np.asarray(dense(tt), dtype=float)
-                        eta_t = yy[2 * n + 1 :] if rg.n_eta else None
-                        return float(rg.values(tt, yy[:n], eta_t)[i])
-                else:
-
-                    def g(tt: float, fi=fi, sgn=sgn, xs_i=xs_i) -> float:
-                        # the guard's branch that crosses (sgn is the side x_i moves to)
-                        return sgn * (fi(tt) - xs_i) - delta
-
-                if g(lo) >= 0:
-                    roots[q] = lo
-                elif g(hi) < 0:  # the two evaluation paths disagree by an ulp at a graze
-                    roots[q] = hi
-                else:
-                    roots[q] = brentq(g, lo, hi, xtol=opts.root_xtol, rtol=4 * np.finfo(float).eps)
-                    stats["root_solves"] += 1
-            t_star = float(roots.min())
-            if t_star >= T:  # a root at the horizon lies outside [0, T): no event (as the other engines)
-                if opts.store:
-                    traj.append(dense, t_new)
-                h_prev = t_new - t_old
-                t, y = t_new, solver.y.copy()
-                anchor = seg.edge_states(t)
-                break
             y_star = dense(t_star)
             y_star = np.asarray(y_star, dtype=float)
             if general:
