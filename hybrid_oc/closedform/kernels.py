@@ -1236,6 +1236,11 @@ def edge_states(ks, edges, ne, t):  # pragma: no cover - compiled
                         if j >= 0:
                             ks.w_la[kk * npw + j] = ks.w_sv[kk]
                             ks.w_lb[kk * npw + j] = ks.wpw[q]
+                # lanes past this block's own hold earlier arguments (a negative exp
+                # argument there sends the vector pow down its slow special-case path)
+                for j in range(nk * npw, (nk * npw + 7) // 8 * 8):
+                    ks.w_la[j] = 2.0
+                    ks.w_lb[j] = 2.0
                 for off in range(0, nk * npw, 8):  # 8 lanes per call
                     vcall_lanes(ks.ipar[I_VPOW], ks.w_la[off:], ks.w_lb[off:], ks.w_lr[off:])
             if ng > 0:
@@ -1244,6 +1249,8 @@ def edge_states(ks, edges, ne, t):  # pragma: no cover - compiled
                         j = ks.w_qexp[q]
                         if j >= 0:
                             ks.w_la[kk * ng + j] = -ks.wlam[q] * ks.w_sv[kk]
+                for j in range(nk * ng, (nk * ng + 7) // 8 * 8):
+                    ks.w_la[j] = -1.0
                 for off in range(0, nk * ng, 8):
                     vcall_lanes(ks.ipar[I_VEXP], ks.w_la[off:], None, ks.w_lr2[off:])
             for kk in range(nk):
