@@ -132,6 +132,27 @@ class EventTable:
             None if internal is None else np.asarray(internal, float),
         )
 
+    @classmethod
+    def adopt(cls, time, node, jump, slope, x) -> EventTable:
+        """A table over these arrays themselves, without the defensive copies: for an
+        engine's freshly built columns (``float``, ``int64``, ``int64``, ``float``,
+        ``float``, one-dimensional, equal lengths) that no one else refers to. They are
+        made read-only; anything else is copied as :meth:`from_lists` does."""
+        cols = (time, node, jump, slope, x)
+        dtypes = (np.float64, np.int64, np.int64, np.float64, np.float64)
+        ok = all(
+            isinstance(a, np.ndarray) and a.dtype == d and a.ndim == 1 and a.base is None and a.flags.c_contiguous
+            for a, d in zip(cols, dtypes, strict=True)
+        ) and len({a.size for a in cols}) == 1
+        if not ok:
+            return cls.from_lists(*cols)
+        table = object.__new__(cls)
+        for name, arr in zip(("time", "node", "jump", "slope", "x"), cols, strict=True):
+            arr.setflags(write=False)
+            object.__setattr__(table, name, arr)
+        object.__setattr__(table, "internal", None)
+        return table
+
     def __len__(self) -> int:
         return int(self.time.size)
 

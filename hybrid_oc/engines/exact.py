@@ -348,7 +348,7 @@ def _run_compiled(
         cols = [np.concatenate(c) for c in zip(*chunks, strict=True)]
     else:
         cols = [np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.empty(0)]
-    events = EventTable.from_lists(*cols)
+    events = EventTable.adopt(*cols)  # the concatenated columns are this table's own
     mach.stats["loop_cpu_s"] = loop_cpu  # CPU time of this thread inside the compiled event loop
     return cause, message, t, events, np.concatenate(op_chunks)
 
@@ -417,40 +417,19 @@ def _sq_err(mach: ClosedFormMachine, ev_t: Any, ev_i: Any, ev_x: Any, T: float, 
     """``int_0^T (xs_i - c)^2 dt`` per node, in closed form (``xs_i`` piecewise constant).
 
     The command's integrals are evaluated once per event time (and at 0 and ``T``): every
-    segment starts and ends at one of these.
+    segment starts and ends at one of these; the segments are summed in one compiled pass
+    (:func:`hybrid_oc.closedform.kernels.squared_error_sums`).
     """
-    t = np.asarray(ev_t, float)
-    i = np.asarray(ev_i, np.int64)
-    xv = np.asarray(ev_x, float)
+    from hybrid_oc.closedform.kernels import squared_error_sums
+
+    t = np.ascontiguousarray(ev_t, dtype=float)
+    i = np.ascontiguousarray(ev_i, dtype=np.int64)
+    xv = np.ascontiguousarray(ev_x, dtype=float)
+    if not np.all(t[1:] >= t[:-1]):  # each node's events in time order
+        order = np.lexsort((t, i))
+        t, i, xv = t[order], i[order], xv[order]
     cum1, cum2 = mach.command_ep.cumulative(np.concatenate([t, [0.0, T]]))
-    c1_0, c2_0, c1_T, c2_T = cum1[-2], cum2[-2], cum1[-1], cum2[-1]
-    # by node, then time (the table is in time order: a stable sort by node suffices)
-    order = np.argsort(i, kind="stable") if np.all(t[1:] >= t[:-1]) else np.lexsort((t, i))
-    t, i, xv, c1, c2 = t[order], i[order], xv[order], cum1[:-2][order], cum2[:-2][order]
-    # segments per node: [prev, t_k) with the previous value
-    first = np.ones(t.size, dtype=bool)
-    first[1:] = i[1:] != i[:-1]
-    t0 = np.where(first, 0.0, np.roll(t, 1))
-    c1a = np.where(first, c1_0, np.roll(c1, 1))
-    c2a = np.where(first, c2_0, np.roll(c2, 1))
-    val = np.where(first, np.asarray(x0, float)[i], np.roll(xv, 1))
-    # final segments
-    last_t = np.zeros(n)
-    last_v = np.asarray(x0, float).copy()
-    last_c1 = np.full(n, c1_0)
-    last_c2 = np.full(n, c2_0)
-    if t.size:
-        last_t[i] = t  # sorted by node: the last assignment per node wins
-        last_v[i] = xv
-        last_c1[i] = c1
-        last_c2[i] = c2
-    t0 = np.concatenate([t0, last_t])
-    t1 = np.concatenate([t, np.full(n, T)])
-    c1a = np.concatenate([c1a, last_c1])
-    c2a = np.concatenate([c2a, last_c2])
-    c1b = np.concatenate([c1, np.full(n, c1_T)])
-    c2b = np.concatenate([c2, np.full(n, c2_T)])
-    val = np.concatenate([val, last_v])
-    node = np.concatenate([i, np.arange(n)])
-    seg = val * val * (t1 - t0) - 2 * val * (c1b - c1a) + (c2b - c2a)
-    return np.bincount(node, weights=seg, minlength=n)
+    x0v = np.array(x0, dtype=float, copy=True).reshape(n)
+    return squared_error_sums(
+        t, i, xv, cum1[:-2], cum2[:-2], x0v, float(cum1[-2]), float(cum2[-2]), float(cum1[-1]), float(cum2[-1]), float(T)
+    )
