@@ -306,6 +306,20 @@ def test_profile_and_options():
     assert mach.kstate is None
 
 
+def test_queue_compactions_keep_the_pop_order():
+    """The kernels compact their queue at 1.25 n + 4096 entries, the Python queue at
+    8 n + 4096: on this run both compact, at different jumps, and the tables agree."""
+    net = _ws(300, 4, 0.1, 3)
+    aut = HybridAutomaton(
+        net, FilteredSquareWave(), OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08), 0.05
+    )
+    x0 = np.random.default_rng(3).uniform(-1.0, 1.0, 300)
+    compiled, python = _run_both(aut, x0, 6.0, history=False)
+    # every re-anchoring pushes one prediction and supersedes the node's previous one
+    assert compiled.stats["predictions"] > 8 * 300 + 4096 + 2 * 300
+    _assert_identical(compiled, python)
+
+
 @pytest.mark.slow
 def test_benchmark_network_identical_slow():
     """The benchmark configuration (Watts-Strogatz n = 1000, PETC [0.3, 18]): identical."""

@@ -587,9 +587,12 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         ipar[K.I_EXCLUSION] = int(bool(law.exclusion))
         ipar[K.I_ANY_ALG] = int(self.any_alg)
         ipar[K.I_CMD_CONST] = cmd_const
-        # compaction never changes the pop order: the kernels compact at 2n (the Python
-        # queue at 8n), a shallower heap with fewer cache misses
-        ipar[K.I_COMPACT_AT] = 2 * n + 4096
+        # compaction never changes the pop order: the kernels compact at 1.25 n (the
+        # Python queue at 8n). About n entries are valid (one prediction per node) and a
+        # jump supersedes a handful: compacting early keeps the heap near n entries and
+        # drops the superseded ones in one sequential pass instead of popping them one by
+        # one (WS n = 1e5: 2n -> 1.25n about 4 % per event; 1.1n no better)
+        ipar[K.I_COMPACT_AT] = n + n // 4 + 4096
         ipar[K.I_PROFILE] = int(opts.profile)
         ipar[K.I_FMA_COEF] = use_fma
         ipar[K.I_PROD_SEQ] = prod_seq
