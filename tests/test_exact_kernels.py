@@ -15,6 +15,7 @@ caches them on disk, later runs load them in about a second.
 from __future__ import annotations
 
 import itertools
+import math
 
 import networkx as nx
 import numpy as np
@@ -412,6 +413,29 @@ def test_node_closed_forms_evaluate_as_the_python_loop_where_pow_is_not_a_produc
         e, rate = mp.error_and_rate(0, t - 0.2)
         assert u[0] == rate
         assert x[0] == e + mp.xs_built[0]
+
+
+def test_evaluation_at_the_anchor_has_the_general_bits():
+    """The prediction's first evaluation, right after a re-anchoring (``s = 0``), skips
+    the exponentials and powers: the same bits as the general loop, signed zeros too."""
+    rng = np.random.default_rng(4)
+    net = _ws(12, 4, 0.3, 2, leaders=(0, 5))
+    aut = HybridAutomaton(net, FilteredSquareWave(period=0.3), PETC, 0.05)
+    m = ClosedFormMachine(aut, rng.uniform(-1, 1, 12), 10.0, ExactOptions(), predict=True)
+    m.recompute(np.arange(12), 0.0)
+    m.recompute(np.arange(12), 0.2)
+    u_coef, e0 = m.karrays["u_coef"], m.karrays["e0"]
+    seen = 0
+    for trial in range(40):
+        if trial:  # coefficients of every sign, signed zeros among them
+            u_coef[:] = rng.choice([-0.0, 0.0, 1.0, -1.0], u_coef.shape) * rng.uniform(0, 50, u_coef.shape)
+            e0[:] = rng.choice([-0.0, 0.0, 0.01, -0.02], e0.shape)
+        for i in range(12):
+            e1, v1, e2, v2 = K.anchor_eval_probe(m.kstate, i)
+            assert np.float64(e1).tobytes() == np.float64(e2).tobytes(), (trial, i)
+            assert np.float64(v1).tobytes() == np.float64(v2).tobytes(), (trial, i)
+            seen += math.copysign(1.0, e1) < 0 and e1 == 0
+    assert seen > 0  # some negative zeros were compared
 
 
 def test_make_state_sets_every_kernel_field_in_order():

@@ -911,6 +911,30 @@ def node_eval(ks, i, s):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def node_eval_at_anchor(ks, i):  # pragma: no cover - compiled
+    """:func:`node_eval` at ``s = 0`` (a prediction right after the re-anchoring), the same
+    bits without the exponentials and powers: there ``s**p`` is ``0.0`` for ``p >= 1``,
+    ``exp(-0.0) = 1`` and every incomplete gamma is ``+0.0`` (``-expm1(-0.0)`` for
+    ``p = 0``, the series' ``0.0 ** (p + 1)`` otherwise), so each term adds the same signed
+    zero or coefficient as the general loop."""
+    x = ks.e0[i]
+    u = 0.0
+    for b in range(ks.ulam.size):
+        if not kept(ks, i, b):
+            continue
+        p = ks.upw[b]
+        c = ks.u_coef[i, b]
+        sp = 0.0 if p != 0.0 else 1.0
+        if ks.ulam[b] == 0.0:
+            u += c * sp
+            x += c * sp * 0.0 / (p + 1.0)
+        else:
+            u += c * sp * 1.0
+            x += c * ks.ufact[b] * 0.0
+    return x, u
+
+
+@njit(cache=True)
 def bound(ks, i, s1, s2):  # pragma: no cover - compiled
     """``B2 >= max |u_i'|`` on ``[s1, s2]`` (``CrossingSearch._bound``).
 
@@ -1136,7 +1160,8 @@ def predict(ks, i, t_from):  # pragma: no cover - compiled
             ks.stats[S_ROOT] += 1
             heap_push(ks, ta + pymax(root, s), CROSS, i, ver)
     else:
-        e, v = node_eval(ks, i, s)
+        at_anchor = s == 0.0 and math.copysign(1.0, s) > 0.0  # ipow(-0.0, 1) is -0.0
+        e, v = node_eval_at_anchor(ks, i) if at_anchor else node_eval(ks, i, s)
         ks.stats[S_CFE] += 1
         done = False
         steps = 0
@@ -2023,6 +2048,15 @@ def k_eval_nodes(state, nodes, t, x, u):  # pragma: no cover - compiled
         e, v = node_eval(ks, i, t - ks.node_anchor[i])
         x[q] = e + ks.xs_built[i]
         u[q] = v
+
+
+@njit(cache=True)
+def anchor_eval_probe(state, i):  # pragma: no cover - compiled
+    """``node_eval(i, 0.0)`` and ``node_eval_at_anchor(i)`` (tests compare the bits)."""
+    ks = view_of(state)
+    e1, v1 = node_eval(ks, i, 0.0)
+    e2, v2 = node_eval_at_anchor(ks, i)
+    return e1, v1, e2, v2
 
 
 @njit(cache=True)
