@@ -303,6 +303,9 @@ EXACT_FIELDS = [
     "events",
     "cpu_s",
     "us_per_event",
+    "repeats",
+    "us_per_event_min",
+    "us_per_event_max",
     "loop_us_per_event",
     "wall_s",
     "peak_rss_mib",
@@ -318,12 +321,36 @@ EXACT_FIELDS = [
 ]
 
 
+def _repeated(runs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
+    """The median run of repeated ones (by CPU time), with the range of the others
+    (``cpu_min``/``cpu_max``, ``repeats``) and the per-phase profile of the first, the
+    profiled one. ``None`` if none finished."""
+    ok = [r for r in runs if r is not None]
+    if not ok:
+        return None
+    by_cpu = sorted(ok, key=lambda r: r["cpu"])
+    med = dict(by_cpu[(len(by_cpu) - 1) // 2])  # the lower median: a run that happened
+    med["stats"] = {**med["stats"], **{k: v for k, v in ok[0]["stats"].items() if k.startswith("phase_")}}
+    med.update(cpu_min=by_cpu[0]["cpu"], cpu_max=by_cpu[-1]["cpu"], repeats=len(ok))
+    return med
+
+
 def exact_section(
-    ns: list[int], horizon: float, history_max_n: int, python_ns: list[int], python_long_max_n: int, timeout: float
+    ns: list[int],
+    horizon: float,
+    history_max_n: int,
+    python_ns: list[int],
+    python_long_max_n: int,
+    timeout: float,
+    repeats: int = 1,
 ) -> list[dict[str, Any]]:
     """Section ``exact``: the compiled exact engine on the scaling network (per-phase
     profile, both anchor-log settings), the cold-cache compile time, and the pure-Python
-    path for the before/after profile. Rows go to ``results_exact.{csv,md}``."""
+    path for the before/after profile. Rows go to ``results_exact.{csv,md}``.
+
+    ``repeats``: the compiled runs without anchor log are repeated in as many fresh
+    processes; the row is the median run, with the fastest and slowest beside it (the
+    machine is shared: single runs vary by some 10 %)."""
     import tempfile
 
     rows: list[dict[str, Any]] = []
@@ -340,6 +367,9 @@ def exact_section(
             events=r["events"],
             cpu_s=r["cpu"],
             us_per_event=1e6 * r["cpu"] / ev,
+            repeats=r.get("repeats", 1),
+            us_per_event_min=1e6 * r.get("cpu_min", r["cpu"]) / ev,
+            us_per_event_max=1e6 * r.get("cpu_max", r["cpu"]) / ev,
             wall_s=r["wall"],
             peak_rss_mib=r["peak_rss_mib"],
             first_call_s=(r["first_call"] or {}).get("cpu", ""),
@@ -364,7 +394,8 @@ def exact_section(
         compile_row.update(first_call_s=r["first_call"]["cpu"], load=r["load"], termination="first call: compile")
     rows.append(compile_row)
     for n in ns:
-        add(_spawn("exact", n, horizon, timeout, {"history": False, "profile": True}), n, "compiled", False, horizon)
+        runs = [_spawn("exact", n, horizon, timeout, {"history": False, "profile": k == 0}) for k in range(repeats)]
+        add(_repeated(runs), n, "compiled", False, horizon)
         if n <= history_max_n:
             add(_spawn("exact", n, horizon, timeout, {"history": True}), n, "compiled", True, horizon)
     for n in python_ns:
@@ -389,8 +420,9 @@ def write_exact(rows: list[dict[str, Any]], out: Path, header: str) -> None:
         "x0 ~ U[-1, 1] (seed 0); the default options otherwise (max_events = 1e7 and its projection: "
         "each run must end T_REACHED_END). cpu_s: getrusage of the timed run "
         "(after a 1 ms warm-up run that loads the kernels: first_call_s); loop_us_per_event: this "
-        "thread's CPU inside the compiled loop; *_us: per-phase split (ExactOptions(profile=True)), "
-        "us per event; load: 1-min load average at the end of the run (2 cores, shared).",
+        "thread's CPU inside the compiled loop; repeats: runs in fresh processes, the median "
+        "reported (us_per_event_min/max: the fastest and slowest); *_us: per-phase split "
+        "(ExactOptions(profile=True), the first run), us per event; load: 1-min load average at the end of the run (2 cores, shared).",
         "",
     ]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
@@ -570,6 +602,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--child-phases", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--exact-ns", default="100,1000,10000,100000", help="section exact: network sizes")
     ap.add_argument("--exact-history-max-n", type=int, default=10000, help="section exact: largest n with history")
+    ap.add_argument(
+        "--exact-repeat", type=int, default=1, help="section exact: runs per n without history (the median reported)"
+    )
     ap.add_argument("--exact-python-ns", default="100,1000,10000", help="section exact: pure-Python path sizes")
     ap.add_argument(
         "--exact-python-long-max-n", type=int, default=1000, help="largest n of the Python path at the full horizon"
@@ -613,7 +648,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.quick:
             ens, pns = [v for v in ens if v <= 1000], [v for v in pns if v <= 1000]
         exact_rows = exact_section(
-            ens, T_scale, args.exact_history_max_n, pns, args.exact_python_long_max_n, args.timeout
+            ens, T_scale, args.exact_history_max_n, pns, args.exact_python_long_max_n, args.timeout, args.exact_repeat
         )
         write_exact(exact_rows, Path(args.out), _header("exact engine", started, load0, argv))
         print(f"wrote {Path(args.out) / 'results_exact.csv'} and results_exact.md")
