@@ -9,25 +9,28 @@ from hybrid_oc.closedform.kernels import squared_error_sums
 from hybrid_oc.result import EventTable
 
 
-def _reference(t, i, xv, c1, x0, c1_0, c1_T, c2_total, T):
+def _reference(t, i, xv, c1, c2, x0, c1_0, c2_0, c1_T, c2_T, T):
     """Segments per node by sorting (the numpy formulation the pass replaced)."""
     n = x0.size
     order = np.lexsort((t, i))
-    t, i, xv, c1 = t[order], i[order], xv[order], c1[order]
+    t, i, xv, c1, c2 = t[order], i[order], xv[order], c1[order], c2[order]
     first = np.ones(t.size, dtype=bool)
     first[1:] = i[1:] != i[:-1]
     t0 = np.where(first, 0.0, np.roll(t, 1))
     c1a = np.where(first, c1_0, np.roll(c1, 1))
+    c2a = np.where(first, c2_0, np.roll(c2, 1))
     val = np.where(first, x0[i], np.roll(xv, 1))
-    last_t, last_v, last_c1 = np.zeros(n), x0.copy(), np.full(n, c1_0)
-    last_t[i], last_v[i], last_c1[i] = t, xv, c1
+    last_t, last_v = np.zeros(n), x0.copy()
+    last_c1, last_c2 = np.full(n, c1_0), np.full(n, c2_0)
+    last_t[i], last_v[i], last_c1[i], last_c2[i] = t, xv, c1, c2
     t0 = np.concatenate([t0, last_t])
     t1 = np.concatenate([t, np.full(n, T)])
-    c1a, c1b = np.concatenate([c1a, last_c1]), np.concatenate([c1, np.full(n, c1_T)])
+    c1a, c2a = np.concatenate([c1a, last_c1]), np.concatenate([c2a, last_c2])
+    c1b, c2b = np.concatenate([c1, np.full(n, c1_T)]), np.concatenate([c2, np.full(n, c2_T)])
     val = np.concatenate([val, last_v])
     node = np.concatenate([i, np.arange(n)])
-    seg = val * val * (t1 - t0) - 2 * val * (c1b - c1a)
-    return np.bincount(node, weights=seg, minlength=n) + c2_total
+    seg = val * val * (t1 - t0) - 2 * val * (c1b - c1a) + (c2b - c2a)
+    return np.bincount(node, weights=seg, minlength=n)
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -42,20 +45,20 @@ def test_squared_error_pass_equals_the_sorted_formulation(seed: int) -> None:
     i = rng.integers(0, n, K).astype(np.int64)
     xv = rng.normal(size=K)
     c1 = np.cumsum(rng.uniform(0, 1, K))  # any values: the pass only takes differences
+    c2 = np.cumsum(rng.uniform(0, 1, K))
     x0 = rng.normal(size=n)
-    args = (t, i, xv, c1, x0, 0.0, float(c1[-1] + 1) if K else 1.0, 7.5, T)
+    args = (t, i, xv, c1, c2, x0, 0.0, 0.0, float(c1[-1] + 1) if K else 1.0, float(c2[-1] + 1) if K else 1.0, T)
     got = squared_error_sums(*args)
     np.testing.assert_array_equal(got, _reference(*args))  # the same sums in the same order
 
 
 def test_squared_error_of_one_node_by_hand() -> None:
-    # c = 2 (C1 = 2t, int_0^5 c^2 = 20), xs = 1 on [0, 2) and 3 on [2, 5):
-    # int (xs - c)^2 = 1 * 2 + 1 * 3
+    # c = 0: int (xs)^2 = 1^2 * 2 + 3^2 * (5 - 2)
     got = squared_error_sums(
-        np.array([2.0]), np.array([0]), np.array([3.0]), np.array([4.0]),
-        np.array([1.0]), 0.0, 10.0, 20.0, 5.0,
+        np.array([2.0]), np.array([0]), np.array([3.0]), np.array([0.0]), np.array([0.0]),
+        np.array([1.0]), 0.0, 0.0, 0.0, 0.0, 5.0,
     )  # fmt: skip
-    assert got.tolist() == [5.0]
+    assert got.tolist() == [2.0 + 27.0]
 
 
 def test_adopted_table_owns_its_columns_read_only() -> None:

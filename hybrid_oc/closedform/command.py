@@ -63,9 +63,8 @@ class CommandExpansion:
         C[self.basis.index[(mu, 2)]] = z[0] * mu * mu / 2
         return C, t_end
 
-    def cumulative(self, t: np.ndarray, *, squares: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-        """``(int_0^t c, int_0^t c^2)`` at times ``t`` in closed form (the second ``None``
-        unless ``squares``)."""
+    def cumulative(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(int_0^t c, int_0^t c^2)`` at times ``t`` in closed form."""
         t = np.asarray(t, dtype=float)
         starts = np.array([0.0, *self.switches])
         if t.size:  # only the half periods up to the last time asked for
@@ -89,11 +88,10 @@ class CommandExpansion:
         k = np.clip(np.searchsorted(nodes_, t, side="right") - 1, 0, starts.size - 1)
         W1 = np.array(coefs, dtype=float).reshape(starts.size, b.nb)
         W2 = np.array([np.outer(C, C).ravel() @ sq_map for C in coefs]).reshape(starts.size, sqb.nb)
-        sq = slice(None) if squares else slice(0)  # no terms: the second sum is skipped
         flat = np.ascontiguousarray(t.reshape(-1))
         kf = np.ascontiguousarray(k.reshape(-1), dtype=np.int64)
         out1, out2 = basis_integral_sums(
             flat - starts[kf], kf, c1, W1, b.lam, b.pw.astype(np.int64), b.fact,
-            c2, np.ascontiguousarray(W2[:, sq]), sqb.lam[sq], sqb.pw[sq].astype(np.int64), sqb.fact[sq],
+            c2, W2, sqb.lam, sqb.pw.astype(np.int64), sqb.fact,
         )  # fmt: skip
-        return out1.reshape(t.shape), (out2.reshape(t.shape) if squares else None)
+        return out1.reshape(t.shape), out2.reshape(t.shape)

@@ -2339,32 +2339,33 @@ def basis_integral_sums(S, piece, base1, W1, lam1, pw1, fact1, base2, W2, lam2, 
 
 
 @njit(cache=True)
-def squared_error_sums(t, i, xv, c1, x0, c1_0, c1_T, c2_total, T):  # pragma: no cover
+def squared_error_sums(t, i, xv, c1, c2, x0, c1_0, c2_0, c1_T, c2_T, T):  # pragma: no cover
     """``int_0^T (xs_j - c)^2 dt`` per node ``j`` for a piecewise constant ``xs`` (one pass).
 
-    Events ``(t[k], i[k], xv[k])``, each node's in time order; ``c1`` the command's
-    cumulative integral ``C1(t) = int_0^t c`` at the event times, ``c1_0``/``c1_T`` at 0
-    and ``T``, ``c2_total = int_0^T c^2``. Node ``j`` holds ``x0[j]`` up to its first event
-    and each event's value up to its next one (or ``T``); a segment ``[a, b)`` with value
-    ``v`` contributes ``v^2 (b - a) - 2 v (C1(b) - C1(a))``, added per node in time order,
-    the last segment and ``c2_total`` at the end.
+    Events ``(t[k], i[k], xv[k])``, each node's in time order; ``c1``/``c2`` the command's
+    cumulative integrals ``int_0^t c`` and ``int_0^t c^2`` at the event times, ``c1_0`` ...
+    ``c2_T`` at 0 and ``T``. Node ``j`` holds ``x0[j]`` up to its first event and each
+    event's value up to its next one (or ``T``); a segment ``[a, b)`` with value ``v``
+    contributes ``v^2 (b - a) - 2 v (C1(b) - C1(a)) + (C2(b) - C2(a))``, added per node in
+    time order, the last segment at the end.
     """
     n = x0.size
     out = np.zeros(n)
     last_t = np.zeros(n)
     last_v = x0.copy()
     last_c1 = np.full(n, c1_0)
+    last_c2 = np.full(n, c2_0)
     for k in range(t.size):
         j = i[k]
         v = last_v[j]
-        out[j] += v * v * (t[k] - last_t[j]) - 2 * v * (c1[k] - last_c1[j])
+        out[j] += v * v * (t[k] - last_t[j]) - 2 * v * (c1[k] - last_c1[j]) + (c2[k] - last_c2[j])
         last_t[j] = t[k]
         last_v[j] = xv[k]
         last_c1[j] = c1[k]
+        last_c2[j] = c2[k]
     for j in range(n):
         v = last_v[j]
-        out[j] += v * v * (T - last_t[j]) - 2 * v * (c1_T - last_c1[j])
-        out[j] += c2_total
+        out[j] += v * v * (T - last_t[j]) - 2 * v * (c1_T - last_c1[j]) + (c2_T - last_c2[j])
     return out
 
 

@@ -416,10 +416,9 @@ def _finish(
 def _sq_err(mach: ClosedFormMachine, ev_t: Any, ev_i: Any, ev_x: Any, T: float, n: int, x0: Any) -> np.ndarray:
     """``int_0^T (xs_i - c)^2 dt`` per node, in closed form (``xs_i`` piecewise constant).
 
-    ``= sum over i's segments of (xs^2 dt - 2 xs int c) + int_0^T c^2``: the command's
-    integral is evaluated once per event time (every segment starts and ends at one), the
-    integral of its square only at 0 and ``T``; the segments are summed in one compiled
-    pass (:func:`hybrid_oc.closedform.kernels.squared_error_sums`).
+    The command's integrals are evaluated once per event time (and at 0 and ``T``): every
+    segment starts and ends at one of these; the segments are summed in one compiled pass
+    (:func:`hybrid_oc.closedform.kernels.squared_error_sums`).
     """
     from hybrid_oc.closedform.kernels import squared_error_sums
 
@@ -429,7 +428,8 @@ def _sq_err(mach: ClosedFormMachine, ev_t: Any, ev_i: Any, ev_x: Any, T: float, 
     if not np.all(t[1:] >= t[:-1]):  # each node's events in time order
         order = np.lexsort((t, i))
         t, i, xv = t[order], i[order], xv[order]
-    cum1, _ = mach.command_ep.cumulative(t, squares=False)
-    (c1_0, c1_T), (c2_0, c2_T) = mach.command_ep.cumulative(np.array([0.0, T]))
+    cum1, cum2 = mach.command_ep.cumulative(np.concatenate([t, [0.0, T]]))
     x0v = np.array(x0, dtype=float, copy=True).reshape(n)
-    return squared_error_sums(t, i, xv, cum1, x0v, float(c1_0), float(c1_T), float(c2_T - c2_0), float(T))
+    return squared_error_sums(
+        t, i, xv, cum1[:-2], cum2[:-2], x0v, float(cum1[-2]), float(cum2[-2]), float(cum1[-1]), float(cum2[-1]), float(T)
+    )
