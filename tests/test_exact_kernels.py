@@ -61,7 +61,7 @@ def _assert_identical(compiled, python):
         if la is not None:
             for xa, xb in zip(la.arrays(), lb.arrays(), strict=True):
                 np.testing.assert_array_equal(xa, xb, err_msg=name)
-    skip = {"compiled", "wall_time", "loop_cpu_s"}
+    skip = {"compiled", "wall_time", "loop_cpu_s", "queue_compactions"}  # different thresholds
     for key, value in python.stats.items():
         if key not in skip and isinstance(value, int):
             assert compiled.stats[key] == value, key
@@ -307,17 +307,21 @@ def test_profile_and_options():
     assert mach.kstate is None
 
 
-def test_queue_compactions_keep_the_pop_order():
-    """The kernels compact their queue at 1.25 n + 4096 entries, the Python queue at
-    8 n + 4096: on this run both compact, at different jumps, and the tables agree."""
+def test_queue_compactions_keep_the_pop_order(monkeypatch):
+    """Compacting the queue never changes the pop order: the kernels compacting every few
+    pushes (a threshold of n + 8 instead of 1.25 n + 4096) against the Python queue
+    (8 n + 4096, never reached here) give the same tables."""
+    import hybrid_oc.closedform.machine as machine
+
+    monkeypatch.setattr(machine, "queue_compaction_at", lambda n: n + 8)
     net = _ws(300, 4, 0.1, 3)
     aut = HybridAutomaton(
         net, FilteredSquareWave(), OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08), 0.05
     )
     x0 = np.random.default_rng(3).uniform(-1.0, 1.0, 300)
-    compiled, python = _run_both(aut, x0, 6.0, history=False)
-    # every re-anchoring pushes one prediction and supersedes the node's previous one
-    assert compiled.stats["predictions"] > 8 * 300 + 4096 + 2 * 300
+    compiled, python = _run_both(aut, x0, 3.0, history=False)
+    assert compiled.stats["queue_compactions"] > 100
+    assert python.stats["queue_compactions"] == 0
     _assert_identical(compiled, python)
 
 

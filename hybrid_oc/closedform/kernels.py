@@ -89,8 +89,9 @@ STAT_KEYS = (
     "kink_searches",
     "kinks",
     "switches",
+    "queue_compactions",
 )
-S_RECOMP, S_PRED, S_SAFE, S_ROOT, S_NEWTON, S_CFE, S_KSEARCH, S_KINKS, S_SWITCHES = range(9)
+S_RECOMP, S_PRED, S_SAFE, S_ROOT, S_NEWTON, S_CFE, S_KSEARCH, S_KINKS, S_SWITCHES, S_COMPACT = range(10)
 
 # float parameters
 (
@@ -158,8 +159,9 @@ N_FSC = 8
     STAMP,
     ERR_NODE,
     LAST_BATCH,
-) = range(12)
-N_ISC = 12
+    H_COMPACT_AT,
+) = range(13)
+N_ISC = 13
 # profile accumulators (cycle counts)
 P_PRED, P_QUEUE, P_JMAP, P_UPDATE, P_PRED_IN_UPDATE, P_EFFORT, P_LOOP, P_ESTATE, P_ECOEF, P_XEVAL = range(10)
 N_PROF = 12
@@ -2193,8 +2195,12 @@ def run_events(state, max_jumps):  # pragma: no cover - compiled
         c0 = cycles() if prof else 0
         t_sw = ks.switches[isc[K_SW]] if isc[K_SW] < nsw else T
         heap_drop_stale_head(ks)
-        if isc[H_SIZE] > ip[I_COMPACT_AT]:
+        if isc[H_SIZE] > isc[H_COMPACT_AT]:
             heap_compact(ks)
+            ks.stats[S_COMPACT] += 1
+            # the next one after at least the base slack of pushes, however many entries
+            # stay valid (a node may hold a prediction and a kink): amortised O(1)
+            isc[H_COMPACT_AT] = pymax(ip[I_COMPACT_AT], isc[H_SIZE] + ip[I_COMPACT_AT] - n)
         if prof:
             ks.prof[P_QUEUE] += cycles() - c0
         if isc[H_SIZE] == 0 or ks.h_f[0, 0] >= t_sw:

@@ -170,6 +170,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             "newton_iterations": 0,
             "closed_form_evaluations": 0,
             "kink_searches": 0,
+            "queue_compactions": 0,
         }
         # integrals
         self.effort = 0.0
@@ -587,12 +588,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         ipar[K.I_EXCLUSION] = int(bool(law.exclusion))
         ipar[K.I_ANY_ALG] = int(self.any_alg)
         ipar[K.I_CMD_CONST] = cmd_const
-        # compaction never changes the pop order: the kernels compact at 1.25 n (the
-        # Python queue at 8n). About n entries are valid (one prediction per node) and a
-        # jump supersedes a handful: compacting early keeps the heap near n entries and
-        # drops the superseded ones in one sequential pass instead of popping them one by
-        # one (WS n = 1e5: 2n -> 1.25n about 4 % per event; 1.1n no better)
-        ipar[K.I_COMPACT_AT] = n + n // 4 + 4096
+        ipar[K.I_COMPACT_AT] = queue_compaction_at(n)
         ipar[K.I_PROFILE] = int(opts.profile)
         ipar[K.I_FMA_COEF] = use_fma
         ipar[K.I_PROD_SEQ] = prod_seq
@@ -683,6 +679,7 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
         missing = [name for name, _ in K.KERNEL_FIELDS if name not in fields]
         if missing or len(fields) != len(K.KERNEL_FIELDS):
             raise AssertionError(f"kernel arrays do not match KERNEL_FIELDS: {missing}")
+        fields["isc"][K.H_COMPACT_AT] = ipar[K.I_COMPACT_AT]
         self._k = K
         self.karrays = fields  # the same arrays the kernels update (counters, buffers)
         self.kstate = K.make_state(tuple(fields[name] for name, _ in K.KERNEL_FIELDS))
@@ -807,6 +804,20 @@ class ClosedFormMachine(EdgeFilterForms, CrossingSearch):
             return {}
         out["other"] = max(total - sum(out.values()), 0.0)
         return {k: float(v) for k, v in out.items()}
+
+
+def queue_compaction_at(n: int) -> int:
+    """Queue size at which the kernels first compact their event queue (drop every
+    superseded prediction; the pop order never changes; the Python loop compacts at
+    8n + 4096).
+
+    About n entries are valid (one prediction per node) and a jump supersedes a handful:
+    compacting early keeps the heap near n entries and drops the superseded ones in one
+    sequential pass instead of one root-to-leaf pop each (WS n = 10^5: 2n -> 1.25n about
+    4 % per event; 1.1n no better). After a compaction the next one waits for at least
+    ``n // 4 + 4096`` more entries, however many stay valid (a node may also hold a kink).
+    """
+    return n + n // 4 + 4096
 
 
 def _row_classes(tab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -179,6 +179,7 @@ def simulate_exact(
             queue.drop_stale_head(version)
             if len(queue) > compact_at:
                 queue.compact(version)  # drop superseded predictions: the queue stays O(n)
+                st["queue_compactions"] += 1
             if not heap or heap[0][0] >= t_sw:
                 if t_sw >= T:
                     break
