@@ -141,7 +141,7 @@ class EventTable:
         cols = (time, node, jump, slope, x)
         dtypes = (np.float64, np.int64, np.int64, np.float64, np.float64)
         ok = all(
-            isinstance(a, np.ndarray) and a.dtype == d and a.ndim == 1 and a.base is None and a.flags.c_contiguous
+            type(a) is np.ndarray and a.dtype == d and a.ndim == 1 and a.base is None and a.flags.c_contiguous
             for a, d in zip(cols, dtypes, strict=True)
         ) and len({a.size for a in cols}) == 1
         if not ok:

@@ -71,6 +71,9 @@ def test_adopted_table_owns_its_columns_read_only() -> None:
     # a view, a foreign dtype or unequal lengths: copied as from_lists does
     base = np.arange(6.0)
     other = EventTable.adopt(base[:3], np.arange(3, dtype=np.int32), np.ones(3, np.int64), np.zeros(3), np.ones(3))
-    assert other.time is not base and other.node.dtype == np.int64
+    assert not np.shares_memory(other.time, base) and other.node.dtype == np.int64
     base[0] = 99.0
     assert other.time[0] == 0.0
+    # unequal lengths are not adopted either
+    short = [np.arange(3.0), np.arange(2), np.ones(3, np.int64), np.zeros(3), np.ones(3)]
+    assert EventTable.adopt(*short).time is not short[0]
