@@ -330,8 +330,11 @@ def _repeated(runs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
         return None
     by_cpu = sorted(ok, key=lambda r: r["cpu"])
     med = dict(by_cpu[(len(by_cpu) - 1) // 2])  # the lower median: a run that happened
-    med["stats"] = {**med["stats"], **{k: v for k, v in ok[0]["stats"].items() if k.startswith("phase_")}}
+    if runs[0] is not None:  # the profiled run finished: its phases
+        med["stats"] = {**med["stats"], **{k: v for k, v in runs[0]["stats"].items() if k.startswith("phase_")}}
     med.update(cpu_min=by_cpu[0]["cpu"], cpu_max=by_cpu[-1]["cpu"], repeats=len(ok))
+    if len(ok) < len(runs):
+        med["termination"] = f"{med['termination']} ({len(runs) - len(ok)} of {len(runs)} runs timed out)"
     return med
 
 
@@ -610,6 +613,8 @@ def main(argv: list[str] | None = None) -> None:
         "--exact-python-long-max-n", type=int, default=1000, help="largest n of the Python path at the full horizon"
     )
     args = ap.parse_args(argv)
+    if args.exact_repeat < 1:
+        ap.error(f"--exact-repeat must be at least 1 (got {args.exact_repeat})")
     if args.child_phases:
         phases_child(args.child_phases)
         return
