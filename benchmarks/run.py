@@ -461,6 +461,23 @@ def phases_child(engine: str) -> None:
     print("PHASES " + json.dumps({k: c[q + 1] - c[q] for q, k in enumerate(names)}), flush=True)
 
 
+_FLOOR_CODES = ("pass", "import numpy", "import numba", "import matplotlib.pyplot", "import numba, matplotlib.pyplot")
+
+
+def _import_floor(env: dict[str, str], reps: int, timeout: float) -> dict[str, float]:
+    """Median CPU (user + system) of ``python -c CODE`` for each of :data:`_FLOOR_CODES`."""
+    out: dict[str, float] = {}
+    for code in _FLOOR_CODES:
+        cpus = []
+        for _ in range(max(1, reps)):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=timeout, check=True)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append((r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime))
+        out[code] = float(np.median(cpus))
+    return out
+
+
 def whole_process_section(
     out: Path, reps: int, timeout: float, header: str = "# hybrid-oc benchmarks: whole process"
 ) -> list[dict[str, Any]]:
@@ -471,7 +488,9 @@ def whole_process_section(
     import tempfile
 
     rows: list[dict[str, Any]] = []
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    # bytecode caches as on a user's machine (the warm-up runs write them)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["OPENBLAS_NUM_THREADS"] = "1"
     with tempfile.TemporaryDirectory() as tmp:
         for engine in ("exact", "continuous"):  # warm numba's cache and the OS file cache
             subprocess.run([sys.executable, "-m", "hybrid_oc", "run", "ex1-petc-0.3-18", "--engine", engine,
@@ -491,6 +510,7 @@ def whole_process_section(
                              "load": os.getloadavg()[0]})  # fmt: skip
                 print(f"  whole process {engine} #{rep}: cpu {cpu:.2f} s wall {wall:.2f} s rc {p.returncode}", flush=True)
     med = {e: float(np.median([r["cpu_s"] for r in rows if r["engine"] == e])) for e in ("exact", "continuous")}
+    floor = _import_floor(env, reps, timeout)
     phases: dict[str, dict[str, float]] = {}
     for engine in ("exact", "continuous"):
         p = subprocess.run([sys.executable, "-m", "benchmarks.run", "--child-phases", engine], env=env,
@@ -521,6 +541,17 @@ def whole_process_section(
         "| engine | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),
         *[f"| {e} | " + " | ".join(f"{phases[e][k]:.3f}" for k in names) + " |" for e in phases],
+        "",
+        "The floor of any `hybrid-oc run` that writes its figure with the exact engine: processes that only "
+        "start the interpreter and import what such a run cannot do without (numba for the compiled kernels, "
+        "matplotlib for the figure), median CPU of the same number of repetitions:",
+        "",
+        "| process | cpu_s |",
+        "|---|---|",
+        *[f"| `python -c \"{code}\"` | {v:.3f} |" for code, v in floor.items()],
+        "",
+        f"A continuous / exact ratio of 5 would need the exact run under {med['continuous'] / 5:.2f} s of CPU; "
+        f"importing numba and matplotlib alone takes {floor[_FLOOR_CODES[-1]]:.2f} s.",
         "",
     ]
     out.mkdir(parents=True, exist_ok=True)
