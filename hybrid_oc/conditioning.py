@@ -50,9 +50,15 @@ Continuous and exact engines:
   broadcast comes first (the weights at the jump from ``arc.weights``); for a dynamic law
   (PETC) only when the rows the jump map updates (each node and its neighbours) are
   disjoint, since counts and exclusions (Remark 2) depend on the order otherwise;
-* **near misses**: at a jump instant, a node that did not broadcast but whose guard
-  ``|x_k - xs_k| - delta`` is within ``safety err`` of 0 (it rests at its threshold; the
-  jump may turn it back or it may cross right after). Counted with the near ties.
+* **near misses**: at a jump instant, a neighbour of a broadcasting node that did not
+  broadcast but whose guard ``|x_k - xs_k| - delta`` is within ``safety err`` of 0 (it
+  rests at its threshold; the jump may turn it back or it may cross right after; a
+  crossing of its own within both time windows is a near tie instead). Counted with
+  the near ties. Only those nodes: a jump changes ``u_i`` of the broadcasting nodes and
+  of their neighbours alone (``xs_j`` enters ``u_i`` for adjacent ``j``, the weight
+  states are continuous); for any other node the jump instant is an ordinary point of
+  a smooth trajectory, and a node resting at its threshold there is a no-event graze
+  (:func:`_silent_grazes`).
 
 Sampled engine (event times are the sample instants ``t_k = k Ts``; two nodes firing
 at the same sample is the clock, not a tie):
@@ -472,9 +478,10 @@ def assess(
         Relative tolerance of the threshold ties (``>= 0``); default
         ``10 * THRESHOLD_RTOL`` (1e-8).
     near_misses : bool
-        Check the guards of the nodes that did not broadcast at each jump instant
-        (continuous/exact) or sample (sampled). Needs the dense state at those times,
-        ``O(jumps n)`` (``O(samples n)`` for the sampled engine).
+        Check the guards of the nodes that did not broadcast: the neighbours of each
+        jump's broadcasting nodes at the jump instant, ``O(events degree)`` state
+        values, and scan for grazes that produced no event (continuous/exact); every
+        node at every sample, ``O(samples n)`` (sampled). Needs the arc's trajectory.
     max_listed : int
         How many near ties / threshold ties / grazing events to list.
 
@@ -715,7 +722,11 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
             step = xb - _xs_before_event(node, xb, x0)  # D = x - xs at each event
             e_ba = _edge_index(net, nb[sel], na[sel])
             tq, inv = np.unique(t[a[sel]], return_inverse=True)
-            w = np.atleast_2d(arc.weights(tq))
+            if arc.trajectory is None:  # store=False: a static law's weights never leave their start
+                aut = arc.automaton
+                w = np.broadcast_to(aut.weights(aut.initial_state(arc.x0)[0]), (tq.size, net.m))
+            else:
+                w = np.atleast_2d(arc.weights(tq))
             w_ab, w_ba = w[inv, e_ab[sel]], w[inv, e_ba]
             sa, sb = arc.events.slope[a[sel]], arc.events.slope[b[sel]]
             da, db = step[a[sel]], step[b[sel]]
@@ -992,55 +1003,58 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
 def _near_misses(
     arc, t, node, jump, xb, dt, err_fn, safety, kinds, near_list, flags, notes, max_listed
 ) -> None:
-    """Nodes resting at their threshold at a jump instant without broadcasting."""
+    """Nodes resting at their threshold at a jump instant that changes their flow, without
+    broadcasting (module docstring): the neighbours of each jump's broadcasting nodes,
+    ``O(events degree)`` closed-form or interpolant evaluations."""
     kinds.setdefault("near_miss", 0)
-    starts, _ = _jump_bounds(jump)
-    n = arc.network.n
+    starts, ends = _jump_bounds(jump)
     if starts.size == 0:
         return
-    if starts.size * n > _DENSE_LIMIT:
-        notes.append(f"near-miss check skipped: {starts.size} jumps x {n} nodes is too large")
+    if arc.trajectory is None:  # store=False: no state to evaluate
+        notes.append("near-miss check skipped: the arc stores no trajectory")
         return
+    net = arc.network
+    n = int(net.n)
+    indptr, dst = np.asarray(net.indptr, np.int64), np.asarray(net.dst, np.int64)
     tj = t[starts]
-    keep = tj <= arc.t_final
-    starts, tj = starts[keep], tj[keep]
-    x0 = np.asarray(arc.x0, float)
-    fired = np.zeros((tj.size, n), bool)
-    jid = np.searchsorted(jump[starts], jump)  # row of each event
-    ok = jid < tj.size
-    fired[jid[ok], node[ok]] = True
-    delta = float(arc.delta)
-    _, ends = _jump_bounds(jump)
-    ends = ends[keep]
-    dt_jump = np.maximum.reduceat(np.where(np.isfinite(dt), dt, 0.0), starts) if starts.size else starts
-    per_node = [np.flatnonzero(node == i) for i in range(n)]
-    count = 0
-    found: list[tuple[int, int, float]] = []
-    chunk = max(1, 4096 // max(1, n // 64))
-    for lo in range(0, tj.size, chunk):
-        tq = tj[lo : lo + chunk]
-        x = np.atleast_2d(arc.x(tq))
-        xs = _xs_left(tq, t, node, xb, x0)
-        g = np.abs(x - xs) - delta
-        near = (~fired[lo : lo + chunk]) & (np.abs(g) <= safety * err_fn(x))
-        rows, cols = np.nonzero(near)
-        for r_, c_ in zip(rows.tolist(), cols.tolist(), strict=True):
-            ev_c = per_node[c_]
-            pos = int(np.searchsorted(ev_c, ends[lo + r_]))  # first event of c after the jump
-            if pos < ev_c.size:
-                k = int(ev_c[pos])
-                if t[k] - tq[r_] <= safety * (dt[k] + dt_jump[lo + r_]):
-                    continue
-            count += 1
-            if len(found) < max_listed:
-                found.append((int(starts[lo + r_]), int(c_), float(g[r_, c_])))
-    kinds["near_miss"] = count
-    if found:
-        k0 = found[0][0]
+    J = int(np.searchsorted(tj, float(arc.t_final), side="right"))  # jumps up to t_final
+    row = np.searchsorted(starts, np.arange(node.size), side="right") - 1  # jump of each event
+    ev = np.flatnonzero(row < J)
+    deg = np.diff(indptr)[node[ev]]
+    if int(deg.sum()) > _DENSE_LIMIT:
+        notes.append(f"near-miss check skipped: {int(deg.sum())} (jump, neighbour) pairs is too many")
+        return
+    # (jump, neighbour of a broadcasting node) pairs, without the nodes broadcasting in it
+    pr = np.repeat(row[ev], deg)
+    pc = dst[np.repeat(indptr[node[ev]], deg) + _ranges(deg)]
+    keys = np.unique(pr * n + pc)
+    keys = keys[~_isin_sorted(keys, np.unique(row[ev] * n + node[ev]))]
+    pr, pc = keys // n, keys % n  # by jump, then node: times in order
+    with np.errstate(all="ignore"):
+        x = arc.trajectory.evaluate_pairs(tj[pr], pc)
+        xs = _XsLookup(node, jump, starts, xb, np.asarray(arc.x0, float)).after(pr, pc)  # xs before the jump
+        g = np.abs(x - xs) - float(arc.delta)
+        near = np.flatnonzero(np.abs(g) <= safety * np.asarray(err_fn(x), float))
+    if near.size:
+        # skip a node whose own crossing right after the jump is within both time windows
+        dt_jump = np.maximum.reduceat(np.where(np.isfinite(dt), dt, 0.0), starts)
+        K = node.size
+        by_node = np.sort(node * (K + 1) + np.arange(K))  # events by node, then index
+        r_, c_ = pr[near], pc[near]
+        pos = np.searchsorted(by_node, c_ * (K + 1) + ends[r_])  # c's first event after the jump
+        posc = np.minimum(pos, max(K - 1, 0))
+        has = (pos < K) & (by_node[posc] // (K + 1) == c_)
+        k_next = by_node[posc] % (K + 1)
+        soon = has & (t[k_next] - tj[r_] <= safety * (dt[k_next] + dt_jump[r_]))
+        near = near[~soon]
+    kinds["near_miss"] = int(near.size)
+    if near.size:
+        k0 = int(starts[pr[near[0]]])
         flags.append((k0, float(t[k0]), "near_miss"))
-        for k, i, gv in found:
+        for q in near[:max_listed].tolist():
+            k = int(starts[pr[q]])
             near_list.append(
-                {"kind": "near_miss", "time": float(t[k]), "events": [k], "nodes": [i], "guard": gv}
+                {"kind": "near_miss", "time": float(t[k]), "events": [k], "nodes": [int(pc[q])], "guard": float(g[q])}
             )
 
 

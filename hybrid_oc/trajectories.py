@@ -68,11 +68,40 @@ def automaton_from_metadata(meta: dict[str, Any]) -> HybridAutomaton:
     )
 
 
+def _pairs_by_chunks(evaluate: Any, t: np.ndarray, rows: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """:meth:`evaluate_pairs` through ``evaluate(times, rows)``: ``chunk`` pairs at a
+    time, each chunk's distinct times at its distinct rows (at most ``chunk^2`` values)."""
+    out = np.empty(t.size)
+    for lo in range(0, t.size, chunk):
+        ut, ti = np.unique(t[lo : lo + chunk], return_inverse=True)
+        ur, ri = np.unique(rows[lo : lo + chunk], return_inverse=True)
+        out[lo : lo + chunk] = evaluate(ut, ur)[ti.reshape(-1), ri.reshape(-1)]
+    return out
+
+
+def _pair_args(t: Any, rows: Any, size: int) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(t, float).reshape(-1)
+    rows = np.asarray(rows, np.int64).reshape(-1)
+    if rows.shape != t.shape:
+        raise ConfigError(f"`rows` must have one entry per time (got {rows.size} for {t.size} times).")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        raise ConfigError("`t` must be sorted in increasing order.")
+    if rows.size and (rows.min() < 0 or rows.max() >= size):
+        raise ConfigError(f"`rows` must lie in [0, {size}) (got {int(rows.min())}..{int(rows.max())}).")
+    return t, rows
+
+
 class _Stateless:
     """Trajectories whose evaluation needs no state between calls."""
 
     def evaluator(self) -> _Stateless:
         return self
+
+    def evaluate_pairs(self, t: Any, rows: Any) -> np.ndarray:
+        """``y[p]`` = state row ``rows[p]`` at time ``t[p]`` (``t`` sorted), shape (P,):
+        the values :meth:`evaluate` gives, without the other rows at those times."""
+        t, rows = _pair_args(t, rows, self.size)
+        return _pairs_by_chunks(self.evaluate, t, rows)
 
     def control_stats(
         self, tg: np.ndarray, tf: np.ndarray, t_left: np.ndarray
@@ -335,6 +364,10 @@ class _ExactEvaluator:
 
     control_stats = _Stateless.control_stats
 
+    def evaluate_pairs(self, t: Any, rows: Any) -> np.ndarray:
+        t, rows = _pair_args(t, rows, self.traj.size)
+        return _pairs_by_chunks(self.evaluate, t, rows)
+
     def __init__(self, traj: ExactTrajectory) -> None:
         self.traj = traj
         opts = ExactOptions(**{k: v for k, v in traj.opts.items() if k in ExactOptions.__dataclass_fields__})
@@ -433,6 +466,34 @@ class _LogEvaluator(_Stateless):
                     y[lo : lo + block, p[keep]] = np.einsum("keb,keb->ke", r, B)[:, keep]
         return y[:, pos[idx]]
 
+    def evaluate_pairs(self, t: Any, rows: Any) -> np.ndarray:
+        """:meth:`_Stateless.evaluate_pairs`; node rows from the node records directly, one
+        record lookup and one closed-form evaluation per pair (``O(P log records)``)."""
+        tr = self.traj
+        t, rows = _pair_args(t, rows, tr.size)
+        n = tr.aut.n
+        if rows.size == 0 or rows.max() >= n:  # edge states: through evaluate
+            return _pairs_by_chunks(self.evaluate, t, rows)
+        _check_span(t, 0.0, tr.horizon, slack=1e-9)
+        _, time, rec, offsets = tr.node_log.arrays()
+        k = np.empty(t.size, np.int64)
+        order = np.argsort(rows, kind="stable")
+        items, first = np.unique(rows[order], return_index=True)
+        last = np.append(first[1:], order.size)
+        for i, a, b in zip(items.tolist(), first.tolist(), last.tolist(), strict=True):
+            sel = order[a:b]
+            lo, hi = offsets[i], offsets[i + 1]
+            k[sel] = lo + np.maximum(np.searchsorted(time[lo:hi], t[sel], side="right") - 1, 0)
+        out = np.empty(t.size)
+        block = max(1, 2_000_000 // max(self.u_basis.nb, 1))
+        for lo in range(0, t.size, block):
+            kb = k[lo : lo + block]
+            r = rec[kb]
+            out[lo : lo + block] = r[:, NODE_X] + np.einsum(
+                "pb,pb->p", r[:, NODE_U:], self.u_basis.integrals(t[lo : lo + block] - time[kb])
+            )
+        return out
+
     def control_stats(
         self, tg: np.ndarray, tf: np.ndarray, t_left: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -517,6 +578,10 @@ class ExactTrajectory:
 
     def evaluate(self, t: np.ndarray, rows: slice | np.ndarray | None = None) -> np.ndarray:
         return self.evaluator().evaluate(t, rows)
+
+    def evaluate_pairs(self, t: Any, rows: Any) -> np.ndarray:
+        """``y[p]`` = state row ``rows[p]`` at time ``t[p]`` (``t`` sorted), shape (P,)."""
+        return self.evaluator().evaluate_pairs(t, rows)
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         out = {"traj_exact_ops": self.ops, "traj_exact_opts": np.asarray(json.dumps(self.opts))}
