@@ -61,7 +61,16 @@ def check_box(lo: Any, hi: Any) -> tuple[float, float]:
 
 
 def weight_box(law: CouplingLaw) -> tuple[float, float]:
-    """``(lo, hi)`` of a coupling law (:meth:`~hybrid_oc.coupling.CouplingLaw.weight_box`), checked."""
+    """``(lo, hi)`` of a coupling law (:meth:`~hybrid_oc.coupling.CouplingLaw.weight_box`), checked.
+
+    Examples
+    --------
+    >>> import hybrid_oc as hoc
+    >>> weight_box(hoc.OrchestratedCoupling(a_min=0.3, a_max=18.0))
+    (0.3, 18.0)
+    >>> weight_box(hoc.StaticCoupling(2.0))
+    (2.0, 2.0)
+    """
     if not isinstance(law, CouplingLaw):
         raise ConfigError(f"`law` must be a CouplingLaw (got {law!r}).")
     return check_box(*law.weight_box())

@@ -29,7 +29,18 @@ __all__ = [
 
 def matrix_from_dense(F: Any, *, name: str = "F") -> np.ndarray:
     """Validate a hand-built square matrix (e.g. a graph without leader, which
-    :class:`~hybrid_oc.network.Network` refuses); returns a float copy, shape (n, n)."""
+    :class:`~hybrid_oc.network.Network` refuses); returns a float copy, shape (n, n).
+
+    Examples
+    --------
+    >>> matrix_from_dense([[1, -1], [-1, 1]])
+    array([[ 1., -1.],
+           [-1.,  1.]])
+    >>> matrix_from_dense([[1, 2, 3]])
+    Traceback (most recent call last):
+    ...
+    hybrid_oc.errors.ConfigError: `F` must be a square matrix (got shape (1, 3)).
+    """
     A = np.array(F, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < 1:
         raise ConfigError(f"`{name}` must be a square matrix (got shape {A.shape}).")

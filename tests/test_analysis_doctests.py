@@ -1,5 +1,6 @@
-"""Run the docstring examples of every analysis module (pytest's ``--doctest-modules``
-only collects ``tests/``)."""
+"""Every analysis module shows at least one docstring example, and they all pass (the
+default run also collects them through ``--doctest-modules``; this names the module
+that has none)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ MODULES = [
 def test_docstring_examples(name):
     mod = importlib.import_module(name)
     res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert res.attempted > 0, f"{name} has no docstring example"
     assert res.failed == 0
 
 

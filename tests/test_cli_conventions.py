@@ -133,8 +133,13 @@ def test_budget_stop_before_the_first_sample_still_writes_result(tmp_path, capsy
     assert doc["termination"]["cause"] == "event_budget_exhausted"
     assert doc["exit_code"] == 3 and doc["t_final"] < 1e-3
     assert doc["options"]["max_events"] == 300
-    if doc["metrics"] is None:  # until HybridArc.metrics handles an empty grid itself
-        assert any(n.startswith("metrics not computed") for n in doc["notes"])
+    # no sample of the 1 ms grid before the stop: the grid metrics are null, the
+    # closed-form ones and the counts are there, and a note says why
+    m = doc["metrics"]
+    assert m["rmse"] is None and m["effort"] is None and m["peak_u"] is None
+    assert m["events"] == 300 and sum(m["events_per_node"]) == 300
+    assert m["rmse_exact"] is not None and m["rmse_exact"] > 0
+    assert any(n.startswith("metrics: no sample of the grid") for n in doc["notes"]), doc["notes"]
     assert "termination: event_budget_exhausted" in stdout
 
 

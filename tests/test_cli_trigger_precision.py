@@ -27,19 +27,25 @@ def test_precision_needs_the_exact_engine(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    ("argv", "label"),
+    ("argv", "rule"),
     [
-        (["--trigger", "relative", "--sigma", "0.3"], "relative"),
-        (["--trigger", "exponential", "--c0", "0.01", "--c1", "0.1", "--alpha", "0.5"], "exponential"),
-        (["--trigger", "dynamic", "--theta", "2"], "dynamic"),
+        (["--trigger", "relative", "--sigma", "0.3"], {"kind": "relative", "sigma": 0.3, "floor": 0.0}),
+        (["--trigger", "relative", "--sigma", "0.2", "--floor", "0.01"], {"kind": "relative", "sigma": 0.2, "floor": 0.01}),
+        (["--trigger", "exponential", "--c0", "0.01", "--c1", "0.1", "--alpha", "0.5"],
+         {"kind": "exponential", "c0": 0.01, "c1": 0.1, "alpha": 0.5}),
+        (["--trigger", "dynamic", "--sigma", "0.3", "--theta", "2", "--beta", "0.5", "--delta-eta", "0.4", "--eta0", "0.002"],
+         {"kind": "dynamic", "base": {"kind": "relative", "sigma": 0.3, "floor": 0.0}, "theta": 2.0, "beta": 0.5,
+          "delta_eta": 0.4, "eta0": 0.002}),
     ],
+    ids=["relative", "relative-floor", "exponential", "dynamic"],
 )
-def test_trigger_flags_build_the_rule(argv, label):
-    sc = hoc.get_scenario("ex1-setc-a1").with_overrides(
-        **{a.lstrip("-").replace("-", "_"): (float(b) if b[0].isdigit() else b) for a, b in zip(argv[::2], argv[1::2], strict=True)}
-    )
-    assert sc.trigger.kind == label
-    assert sc.automaton().trigger.kind == label
+def test_trigger_flags_build_the_rule(argv, rule, tmp_path):
+    """Every flag reaches the rule the run used (result.json), with its value."""
+    rc = main(["run", "ex1-setc-a1", "--engine", "continuous", *argv, "--horizon", "0.5", "--no-plot", "--quiet",
+               "--out", str(tmp_path)])  # fmt: skip
+    assert rc == 0
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert doc["scenario"]["trigger"] == rule
 
 
 def test_bad_trigger_parameters_name_the_field(tmp_path, capsys):

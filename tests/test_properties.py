@@ -30,10 +30,14 @@ def test_invariants_sampled(sc):
 @settings(max_examples=10)
 @given(scenarios(3, 7, horizon=0.5, laws=petc_laws()))
 def test_closed_loop_matrix_is_a_nonsingular_m_matrix(sc):
-    """Re lambda(F(t)) > 0 on connected graphs with a leader (docs/numerics.md)."""
+    """``F(t)`` is a Z-matrix (off-diagonal <= 0) with Re lambda > 0 on connected
+    graphs with a leader, i.e. a nonsingular M-matrix (docs/numerics.md)."""
     arc = hoc.simulate(sc)
     for t in np.linspace(0, sc.horizon, 7):
         F = closed_loop_dense(arc.network, arc.weights(t))
+        off = F - np.diag(np.diag(F))
+        assert np.all(off <= 0) and np.any(off < 0)
+        assert np.all(np.diag(F) > 0)
         assert np.min(np.linalg.eigvals(F).real) > 0
 
 

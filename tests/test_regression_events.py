@@ -130,7 +130,18 @@ def test_metrics_unchanged(name: str, engine: str) -> None:
     if engine == "continuous" and name in PREFIX:
         n = arc.network.n
         if not np.array_equal(arc.counts(), np.bincount(stored(name, engine)["node"], minlength=n)):
-            pytest.skip("ill posed: past a round-off-decided tie this run took another (valid) branch")
+            # ill posed: past a round-off-decided tie this run took another (valid)
+            # branch; up to it the metrics are those of the exact engine
+            ex = stored(name, "exact")
+            k = min(well_posed_prefix(ex["time"], ex["node"]), well_posed_prefix(arc.events.time, arc.events.node))
+            assert k >= 80, f"prefix of {k} events only"
+            h = 0.5 * float(ex["time"][k - 1] + ex["time"][k])
+            got = hoc.simulate(name, engine="continuous", horizon=h).metrics().to_dict()
+            ref = hoc.simulate(name, engine="exact", horizon=h).metrics().to_dict()
+            assert got["events"] == ref["events"] == k and got["events_per_node"] == ref["events_per_node"]
+            for key in ("rmse", "effort", "peak_u", "rmse_exact", "effort_exact"):
+                assert got[key] == pytest.approx(ref[key], rel=1e-7), key
+            return
     got = arc.metrics().to_dict()
     for key, value in stored_metrics.items():
         if isinstance(value, float):

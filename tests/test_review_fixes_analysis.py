@@ -29,6 +29,7 @@ from analysis.verify import verify_arc
 from analysis.zeno import detect_accumulation, zeno_report
 from hybrid_oc.result import EventTable
 from hybrid_oc.testing import (
+    check_event_times_increase,
     check_guard_invariant,
     check_invariants,
     check_laplacian_rows,
@@ -287,6 +288,67 @@ def test_nan_fails_guard_and_box_checks(chain_arcs):
         check_guard_invariant(_Proxy(arc, x=x_nan))
     with pytest.raises(AssertionError, match="not finite"):
         check_weight_box(_Proxy(arc, weights=w_nan))
+
+
+@pytest.mark.parametrize("engine", ["exact", "continuous", "sampled"])
+def test_weight_box_check_catches_a_weight_outside_the_box(chain_arcs, engine):
+    arc = chain_arcs[engine]
+    lo, hi = arc.law.weight_box()
+    check_weight_box(arc)
+    for value, side in ((hi * 1.1, "above"), (lo * 0.9, "below")):
+
+        def w_out(t, value=value):
+            w = np.array(arc.weights(t), dtype=float, copy=True)
+            w[w.shape[0] // 2, 2] = value  # one sample of one edge
+            return w
+
+        with pytest.raises(AssertionError, match="leave the box"):
+            check_weight_box(_Proxy(arc, weights=w_out))
+        # within the tolerance it passes
+        edge = hi + 0.5e-9 if side == "above" else lo - 0.5e-9
+        check_weight_box(_Proxy(arc, weights=lambda t, edge=edge: np.where(
+            np.arange(arc.network.m) == 2, edge, np.asarray(arc.weights(t), float))))  # fmt: skip
+
+
+@pytest.mark.parametrize("engine", ["exact", "continuous", "sampled"])
+def test_guard_check_catches_a_state_beyond_its_threshold(chain_arcs, engine):
+    arc = chain_arcs[engine]
+    rep = check_guard_invariant(arc)
+    extra = rep["bound"] - rep["max_gap"]  # the room left; 3 x that moves one node past the bound
+    assert extra > 0
+
+    def x_out(t):
+        x = np.array(arc.x(t), dtype=float, copy=True)
+        x[x.shape[0] // 3, 1] += 3 * extra + arc.delta
+        return x
+
+    with pytest.raises(AssertionError, match="node 1"):
+        check_guard_invariant(_Proxy(arc, x=x_out))
+
+
+def _swapped(arc, a: int, b: int):
+    cols = {c: np.array(getattr(arc.events, c), copy=True) for c in ("time", "node", "jump", "slope", "x")}
+    for v in cols.values():
+        v[[a, b]] = v[[b, a]]
+    return dataclasses.replace(arc, events=EventTable(**cols))
+
+
+def test_event_order_check_catches_a_disordered_table_and_a_double_fire(chain_arcs):
+    arc = chain_arcs["exact"]
+    check_event_times_increase(arc)
+    with pytest.raises(AssertionError, match="not time-ordered at row 10"):
+        check_event_times_increase(_swapped(arc, 10, 11))
+    ev = arc.events
+    k = int(np.flatnonzero(ev.node[1:] != ev.node[:-1])[5]) + 1  # an event of another node than the one before
+    j = int(np.flatnonzero(ev.node[: k] == ev.node[k])[-1])  # the same node's previous event
+    twice = _tampered(arc, "time", k, float(ev.time[j] - ev.time[k]))  # node fires again at t_j
+    ordered = dataclasses.replace(twice, events=EventTable(**{
+        c: np.array(getattr(twice.events, c))[np.argsort(twice.events.time, kind="stable")]
+        for c in ("time", "node", "jump", "slope", "x")}))  # fmt: skip
+    with pytest.raises(AssertionError, match=f"node {int(ev.node[k])} fires twice"):
+        check_event_times_increase(ordered)
+    with pytest.raises(AssertionError, match="outside"):
+        check_event_times_increase(_tampered(arc, "time", len(ev) - 1, 2 * arc.t_final))
 
 
 @pytest.mark.parametrize("engine", ["exact", "continuous", "sampled"])

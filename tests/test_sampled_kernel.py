@@ -283,8 +283,9 @@ def test_vectorised_command_values_equal_scalar_calls(cmd, times):
 # --------------------------------------------------------------------------- tie reading
 def test_tie_reading_violate_compiled_equals_python_and_differs_on_ties():
     """An exact tie |xs_m - xs_j| = delta at t = 0 records under "violate", not under
-    "hold" (the jump map's rows, as the initial state, read it); both loops agree bit for
-    bit under either reading."""
+    "hold" (the jump map's rows, as the initial state, read it); a tie on eps makes the
+    nodes active under "violate" only, and the runs then differ from the first sample on.
+    Both loops agree bit for bit under either reading."""
     net = hoc.Network(3, [(0, 1), (1, 2)], leaders=[0])
     law = OrchestratedCoupling(a_min=0.3, a_max=18.0, eps=0.08)
     aut = HybridAutomaton(net, FilteredSquareWave(period=2.0), law, 0.05)
@@ -292,6 +293,10 @@ def test_tie_reading_violate_compiled_equals_python_and_differs_on_ties():
     _, hold = aut.initial_state(x0)
     _, viol = aut.initial_state(x0, rtol=-hoc.discrete.THRESHOLD_RTOL)
     assert not hold.recording.any() and viol.recording.all()
+    x0 = np.array([0.0, 0.08, 0.16])  # neighbour differences exactly eps
+    _, hold = aut.initial_state(x0)
+    _, viol = aut.initial_state(x0, rtol=-hoc.discrete.THRESHOLD_RTOL)
+    assert not hold.active.any() and viol.active.all()
     arcs = {}
     for reading in ("hold", "violate"):
         fast = simulate_sampled(aut, x0, 1.0, options=SampledOptions(tie_reading=reading, compiled=True))
@@ -299,8 +304,10 @@ def test_tie_reading_violate_compiled_equals_python_and_differs_on_ties():
         assert_same_arc(fast, ref)
         assert fast.options["tie_reading"] == reading
         arcs[reading] = fast
-    # the first broadcast moves the values off the lattice: the tie lasts until then
-    assert len(arcs["hold"].events) > 10
+    # over the first sample: idle (hold) the weights fall towards a_min, active
+    # (violate) they rise towards gamma a_max
+    assert np.max(arcs["hold"].weights(0.01)) < 1.0 and np.min(arcs["violate"].weights(0.01)) > 10.0
+    assert arcs["hold"].events.time[0] != arcs["violate"].events.time[0]
 
 
 @pytest.mark.parametrize("bad", ["maybe", None, 1])

@@ -82,6 +82,11 @@ def test_sampled_engine_varies_Ts():
     fam = [m for m in res.members if m["family"] == "Ts"]
     assert [m["overrides"]["Ts"] for m in fam] == list(SAMPLED_TS)
     assert res.distributions["Ts"]["events"]["n"] == len(SAMPLED_TS)
+    # each member ran at its own Ts: its metrics are those of that run (and differ)
+    for m in fam:
+        direct = hoc.simulate("ex1-setc-a1", engine="sampled", horizon=2.0, Ts=m["overrides"]["Ts"]).metrics()
+        assert (m["metrics"]["rmse_exact"], m["metrics"]["effort_exact"]) == (direct.rmse_exact, direct.effort_exact)
+    assert len({m["metrics"]["rmse_exact"] for m in fam}) == len(SAMPLED_TS)
     ties = [m for m in res.members if m["family"] == "variant:tie_reading"]
     assert [m["overrides"] for m in ties] == [{"tie_reading": "violate"}]
 

@@ -10,6 +10,7 @@ import csv
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 import hybrid_oc as hoc
@@ -118,7 +119,12 @@ def test_command_x0_seed_and_extras_overrides():
     sc = build_scenario(run)
     assert (sc.command.period, sc.command.tau) == (10.0, 0.1)
     assert sc.coupling.remark4 == "mirror" and sc.horizon == H
-    assert sc.x0.min() >= -1 and sc.x0.max() <= 1
+    # the documented draw, uniform on [-1, 1]^n from numpy.random.default_rng(x0_seed)
+    np.testing.assert_array_equal(sc.x0, np.random.default_rng(3).uniform(-1.0, 1.0, sc.network.n))
+    assert not np.array_equal(sc.x0, hoc.get_scenario("ex1-petc-0.2-3").x0)
+    # and the run used it: another seed gives another run
+    other = run_one(RunSpec("ex1-petc-0.2-3", {**run.overrides, "x0_seed": 4}, engine="sampled"))
+    assert other["status"] == "ok" and (other["rmse"], other["events"]) != (row["rmse"], row["events"])
 
 
 def _extra(arc):
