@@ -71,8 +71,14 @@ def measure_ws(n: int, horizon: float) -> dict:
     opts = ExactOptions(max_events=10**9)
     sim, arc = _cpu(lambda: simulate_exact(aut, x0, horizon, options=opts), 1)
     met, m = _cpu(arc.metrics, 1)
-    print(f"  WS n={n} T={horizon}: {m.events} events, simulate {sim:.2f} s, metrics {met:.2f} s", flush=True)
-    return {"n": n, "horizon": horizon, "events": m.events, "simulate": sim, "metrics": met}
+    from hybrid_oc.conditioning import assess
+
+    cond, c = _cpu(lambda: assess(arc), 1)
+    lean, _ = _cpu(lambda: assess(arc, near_misses=False), 1)
+    print(f"  WS n={n} T={horizon}: {m.events} events, simulate {sim:.2f} s, metrics {met:.2f} s, "
+          f"conditioning {cond:.2f} s ({lean:.2f} s without the state scans)", flush=True)  # fmt: skip
+    return {"n": n, "horizon": horizon, "events": m.events, "simulate": sim, "metrics": met, "conditioning": cond,
+            "conditioning_lean": lean, "verdict": c.verdict(), "notes": list(c.notes)}  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -129,6 +135,11 @@ def main(argv: list[str] | None = None) -> None:
             f"A large network, the exact engine on the Watts-Strogatz graph of `benchmarks.run` (n = {ws['n']}, "
             f"k = 4, p = 0.1, PETC [0.3, 18], T = {ws['horizon']:g} s, {ws['events']} events, one run): simulation "
             f"{ws['simulate']:.2f} s, metrics {ws['metrics']:.2f} s ({ws['metrics'] / ws['simulate']:.2f}x).",
+            "",
+            f"Its conditioning (`hybrid_oc.conditioning.assess`, as `hybrid-oc run` does): {ws['conditioning']:.2f} s "
+            f"({ws['conditioning'] / ws['simulate']:.2f}x the simulation), of which {ws['conditioning'] - ws['conditioning_lean']:.2f} s "
+            f"are the state scans (near misses at the broadcasters' neighbours, grazes without an event). "
+            f"Verdict: {ws['verdict']}" + (f"; notes: {'; '.join(ws['notes'])}" if ws["notes"] else "") + ".",
             "",
         ]
     args.out.write_text("\n".join(lines))
