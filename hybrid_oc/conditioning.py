@@ -971,20 +971,17 @@ def _silent_grazes(arc: Any, t: np.ndarray, node: np.ndarray, xb: np.ndarray, er
     nodes_r = np.array([i for _, i, _ in runs])
     lo_w, hi_w = grid[r_idx - 1].astype(float), grid[r_idx + 1].astype(float)
     xs_r = np.array([bc.left_node(int(i), np.array([grid[r]]))[0] for r, i, _ in runs])
-    cols, col_of = np.unique(nodes_r, return_inverse=True)
     frac = np.linspace(0.0, 1.0, 33)
     peak_t, peak_e, peak_x = np.empty(R), np.empty(R), np.empty(R)
+    pair_node = np.repeat(nodes_r, frac.size)
     for _ in range(8):
         pts_r = lo_w[:, None] + (hi_w - lo_w)[:, None] * frac[None, :]
-        vals = np.empty((R, frac.size))
-        for c, i in enumerate(cols.tolist()):  # each node's own state at its own points only
-            mine = np.flatnonzero(col_of == c)
-            flat = pts_r[mine].ravel()
-            order = np.argsort(flat, kind="stable")
-            out = np.empty(flat.size)
-            with np.errstate(all="ignore"):
-                out[order] = arc.trajectory.evaluate(flat[order], rows=np.array([i]))[:, 0]
-            vals[mine] = out.reshape(mine.size, frac.size)
+        flat = pts_r.ravel()  # each node's own state at its own points only
+        order = np.argsort(flat, kind="stable")
+        out = np.empty(flat.size)
+        with np.errstate(all="ignore"):
+            out[order] = arc.trajectory.evaluate_pairs(flat[order], pair_node[order])
+        vals = out.reshape(R, frac.size)
         e = np.abs(vals - xs_r[:, None])
         k = np.argmax(e, axis=1)
         peak_t = pts_r[np.arange(R), k]

@@ -24,7 +24,14 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["OwnPool", "Terminated", "interrupt_exit_code", "terminate_as_interrupt"]
+__all__ = ["OwnPool", "Terminated", "interrupt_exit_code", "max_local_workers", "terminate_as_interrupt"]
+
+
+def max_local_workers() -> int:
+    """The most processes an own pool may start: 8 per core, at least 16. Each worker
+    holds an interpreter with numpy and scipy (about 60 MB); more workers than cores only
+    add memory, and a pool of 10^5 would exhaust it."""
+    return max(16, 8 * (os.cpu_count() or 1))
 
 
 class Terminated(KeyboardInterrupt):
@@ -68,6 +75,8 @@ class OwnPool:
     that :meth:`stop` terminates the pool's own workers and nothing else."""
 
     def __init__(self, workers: int) -> None:
+        if not 1 <= workers <= max_local_workers():
+            raise ValueError(f"a pool of {workers} workers (1..{max_local_workers()})")  # callers validate first
         self.pids = multiprocessing.SimpleQueue()
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(self.pids,))
 

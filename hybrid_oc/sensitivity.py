@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, HybridOCError, real_number
-from hybrid_oc.pools import OwnPool, interrupt_exit_code, terminate_as_interrupt
+from hybrid_oc.pools import OwnPool, interrupt_exit_code, max_local_workers, terminate_as_interrupt
 
 __all__ = [
     "DEFAULT_HORIZONS_PERTURB",
@@ -510,6 +510,8 @@ def run_sensitivity(
     metrics_Ts = real_number("metrics_Ts", metrics_Ts, positive=True)
     if workers is not None:
         workers = _check_int("workers", workers, 1)
+        if workers > max_local_workers():
+            raise ConfigError(f"`workers` must be an integer <= {max_local_workers()} (got {workers!r}).")
     if metrics not in ("full", "fast"):
         raise ConfigError(f"`metrics` must be 'full' or 'fast' (got {metrics!r}).")
     sizes = [real_number("horizons_perturb", p, positive=True) for p in (horizons_perturb or ())]
@@ -702,7 +704,7 @@ def _execute(
     if workers is not None and workers > 1:
         try:
             # an interruption stops the pool at once (OwnPool.stop), not after every member
-            with OwnPool(workers) as pool:
+            with OwnPool(min(workers, len(tasks))) as pool:
                 futures = [pool.submit(_run_member, t) for t in tasks]
                 for k, fut in enumerate(futures):
                     try:

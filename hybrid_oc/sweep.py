@@ -118,7 +118,7 @@ import numpy as np
 from hybrid_oc.command import FilteredSquareWave, command_from_dict
 from hybrid_oc.errors import ConfigError, HybridOCError, MissingExtraError, OutputBusyError, integer
 from hybrid_oc.metrics import Metrics
-from hybrid_oc.pools import OwnPool, interrupt_exit_code, terminate_as_interrupt
+from hybrid_oc.pools import OwnPool, interrupt_exit_code, max_local_workers, terminate_as_interrupt
 from hybrid_oc.scenarios import ENGINES, Scenario, check_grid, read_text_file, resolve, scenario_from_dict
 
 __all__ = [
@@ -1010,7 +1010,7 @@ class _Progress:
 def _workers(value: Any) -> int | None:
     if value is None:
         return None
-    return integer("workers", value, minimum=1)
+    return integer("workers", value, minimum=1, maximum=max_local_workers())
 
 
 def _csv_path(out: Path, spec: SweepSpec) -> Path:
@@ -1147,7 +1147,8 @@ def _run_locked(
         if todo and executor is not None:
             _run_on(executor, todo, spec.extras, arc_dir, record)
         elif todo:
-            _run_on_pool(max_workers or os.cpu_count() or 1, todo, spec.extras, arc_dir, record)
+            # no more workers than runs: a worker costs a process whether it runs or not
+            _run_on_pool(min(max_workers or os.cpu_count() or 1, max(len(todo), 1)), todo, spec.extras, arc_dir, record)
     finally:
         report.close()
     # Compact: one row per run_id (last wins), spec runs first in spec order.

@@ -2193,7 +2193,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or (HERE.parent / "out" / "comparators-quick" if args.quick else HERE)
     cfg = Config.quick_config(out) if args.quick else Config(out=out)
-    cfg = replace(cfg, engine=args.engine, workers=max(1, args.workers), progress=not args.quiet)
+    from hybrid_oc.pools import max_local_workers
+
+    if not 1 <= args.workers <= max_local_workers():
+        print(f"error: --workers must be in 1..{max_local_workers()} (got {args.workers})", file=sys.stderr)
+        return 2
+    cfg = replace(cfg, engine=args.engine, workers=args.workers, progress=not args.quiet)
     if args.graphs is not None:
         if args.graphs < 1:
             print("error: --graphs must be >= 1", file=sys.stderr)

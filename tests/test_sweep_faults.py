@@ -23,7 +23,8 @@ from pathlib import Path
 
 import pytest
 
-from hybrid_oc.errors import OutputBusyError
+from hybrid_oc.cli import main
+from hybrid_oc.errors import ConfigError, OutputBusyError
 from hybrid_oc.sweep import SweepSpec, load_spec, main_sweep, read_table, run_one, run_sweep
 
 N_RUNS = 16
@@ -313,3 +314,17 @@ if __name__ == "__main__":  # pragma: no cover
         spec = Path(d) / "faults.toml"
         spec.write_text(SPEC)
         print(kill_loop(spec, Path(d) / "out", kills=kills))
+
+
+def test_too_many_workers_are_refused_before_anything_runs(tmp_path, capsys):
+    """A pool of 10^5 processes would exhaust the memory: refused, naming the value."""
+    from hybrid_oc.pools import max_local_workers
+    from hybrid_oc.sensitivity import run_sensitivity
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nbase = "ex1-setc-a1"\nengine = "exact"\nhorizon = 1.0\n[grid]\na = [1.0, 2.0]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "100000", "--quiet"]) == 2
+    assert f"<= {max_local_workers()} (got 100000)" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    with pytest.raises(ConfigError, match="workers"):
+        run_sensitivity("ex1-setc-a1", engine="exact", samples=1, horizon=1.0, workers=10**5)
