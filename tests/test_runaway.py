@@ -123,3 +123,39 @@ def test_synchronous_wave_is_not_projected_to_a_stop(compiled):
     assert arc.termination is hoc.TerminationCause.T_REACHED_END, arc.message
     assert len(arc.events) == 12_417
     assert np.sum(arc.events.jump == arc.events.jump[0]) > 900  # the first jump is the wave
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_rare_broadcasts_still_reach_the_progress_callback(compiled):
+    """Hours of command switches between two broadcasts: both exact loops still call the
+    progress callback every STEPS_PER_BATCH steps, so a wall-time limit or a signal can
+    stop them (they used to wait for the next 256th jump)."""
+    from hybrid_oc.closedform.kernels_status import STEPS_PER_BATCH
+    from hybrid_oc.engines._budget import StopRun
+    from hybrid_oc.result import TerminationCause
+
+    calls = []
+    arc = hoc.simulate("ex1-setc-a1", engine="exact", delta=1e4, horizon=1e5, compiled=compiled,
+                       progress=lambda t, n: calls.append((t, n)))  # fmt: skip
+    steps = arc.stats["switches"] + len(arc.jump_times)
+    assert len(arc.events) < 256 and steps > 2 * STEPS_PER_BATCH
+    assert len(calls) >= steps // STEPS_PER_BATCH
+    assert calls[0][0] < 0.5 * arc.t_final  # well before the end
+
+    def stop(t, n):
+        raise StopRun(TerminationCause.INTERRUPTED, f"stopped at t = {t}")
+
+    cut = hoc.simulate("ex1-setc-a1", engine="exact", delta=1e4, horizon=1e5, compiled=compiled, progress=stop)
+    assert cut.termination is TerminationCause.INTERRUPTED and cut.t_final < 0.5 * 1e5
+    np.testing.assert_array_equal(cut.events.time, arc.events.time[: len(cut.events)])
+
+
+def test_max_wall_stops_an_exact_run_of_rare_broadcasts(tmp_path):
+    hoc.simulate("ex1-setc-a1", engine="exact", horizon=0.5)  # the kernels loaded
+    t0 = time.perf_counter()
+    rc = main(["run", "ex1-setc-a1", "--delta", "1000", "--engine", "exact", "--horizon", "1e7", "--Ts", "1", "--max-wall", "2",
+               "--no-plot", "--quiet", "--out", str(tmp_path)])  # fmt: skip
+    wall = time.perf_counter() - t0
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert rc == 3 and doc["termination"]["cause"] == "wall_time_exceeded"
+    assert doc["t_final"] < 1e7 and wall < 30  # the whole run of 10^6 switches took 90 s before

@@ -54,6 +54,7 @@ from hybrid_oc.closedform.kernels_status import (
     RUN_ERROR,
     RUN_PROJECTED,
     RUN_ZENO,
+    STEPS_PER_BATCH,
 )
 from hybrid_oc.discrete_kernels import SMALL_SET, broadcast_rows, set_add, set_has, update_rows
 from hybrid_oc.expoly import Basis, int_power
@@ -160,8 +161,10 @@ N_FSC = 8
     ERR_NODE,
     LAST_BATCH,
     H_COMPACT_AT,
-) = range(13)
-N_ISC = 13
+    N_STEPS,
+    LAST_STEPS,
+) = range(15)
+N_ISC = 15
 # profile accumulators (cycle counts)
 P_PRED, P_QUEUE, P_JMAP, P_UPDATE, P_PRED_IN_UPDATE, P_EFFORT, P_LOOP, P_ESTATE, P_ECOEF, P_XEVAL = range(10)
 N_PROF = 12
@@ -2190,8 +2193,15 @@ def run_events(state, max_jumps):  # pragma: no cover - compiled
                 status = RUN_PROJECTED
                 break
             if ip[I_PROGRESS] != 0:
+                isc[LAST_STEPS] = isc[N_STEPS]
                 status = RUN_BATCH
                 break
+        # however few the jumps, back to the progress callback now and then
+        if ip[I_PROGRESS] != 0 and isc[N_STEPS] - isc[LAST_STEPS] >= STEPS_PER_BATCH:
+            isc[LAST_STEPS] = isc[N_STEPS]
+            status = RUN_BATCH
+            break
+        isc[N_STEPS] += 1
         c0 = cycles() if prof else 0
         t_sw = ks.switches[isc[K_SW]] if isc[K_SW] < nsw else T
         heap_drop_stale_head(ks)

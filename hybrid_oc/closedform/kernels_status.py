@@ -5,7 +5,7 @@ A module of its own so that the driver can test them without importing numba.
 
 from __future__ import annotations
 
-__all__ = ["RUN_BATCH", "RUN_BUDGET", "RUN_DONE", "RUN_DRAIN", "RUN_ERROR", "RUN_PROJECTED", "RUN_ZENO"]
+__all__ = ["RUN_BATCH", "RUN_BUDGET", "RUN_DONE", "RUN_DRAIN", "RUN_ERROR", "RUN_PROJECTED", "RUN_ZENO", "STEPS_PER_BATCH"]
 
 #: The horizon was reached.
 RUN_DONE = 0
@@ -22,3 +22,9 @@ RUN_ERROR = 5
 #: The event rate so far projects more than max_events by the horizon (checked after
 #: every batch of jumps, engines/_budget.py).
 RUN_PROJECTED = 6
+
+#: With a progress callback, the loop also returns ``RUN_BATCH`` after this many steps of
+#: any kind (command switches, Remark 4 kinks, re-predictions, jumps) since its last
+#: return: a run whose broadcasts are rare (hours of command switches between two jumps)
+#: still reports progress, and a wall-time limit or an interruption stops it.
+STEPS_PER_BATCH = 4096

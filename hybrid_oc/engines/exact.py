@@ -63,6 +63,7 @@ from hybrid_oc.closedform.kernels_status import (
     RUN_ERROR,
     RUN_PROJECTED,
     RUN_ZENO,
+    STEPS_PER_BATCH,
 )
 from hybrid_oc.closedform.machine import ClosedFormMachine
 from hybrid_oc.closedform.options import ExactOptions
@@ -173,8 +174,16 @@ def simulate_exact(
     tie = opts.tie_tol
     compact_at = 8 * n + 4096
     t = 0.0
+    steps = 0  # since the last progress call (STEPS_PER_BATCH, as the compiled loop)
     try:
         while True:
+            steps += 1
+            if steps >= STEPS_PER_BATCH:  # however few the jumps, back to the callback
+                steps = 0
+                stop = report_progress(progress, t, len(ev_t))
+                if stop is not None:
+                    cause, message = stop
+                    break
             t_sw = switches[k_sw] if k_sw < len(switches) else T
             queue.drop_stale_head(version)
             if len(queue) > compact_at:
@@ -226,6 +235,7 @@ def simulate_exact(
             ev_j.extend([jump_index + 1] * nodes_arr.size)
             ev_s.extend(slopes.tolist())
             ev_x.extend(np.asarray(xv).tolist())
+            steps = 0
             stop = report_progress(progress, t, len(ev_t)) or budget_exceeded(
                 t,
                 len(ev_t),
