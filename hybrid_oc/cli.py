@@ -940,6 +940,21 @@ _VERIFY_FILES = (
 )  # fmt: skip
 
 
+def _verify_stub(out: Path, cause: str, message: str, code: int, notes: list[str], arc: Any = None) -> None:
+    """``verify.json`` of a verification that did not run to its end: why, and what is there."""
+    doc: dict[str, Any] = {
+        "type": "VerifyReport",
+        "verified": False,
+        "termination": {"cause": cause, "message": message},
+        "notes": notes,
+        "exit_code": code,
+    }
+    if arc is not None:
+        doc["arc"] = {"engine": arc.engine, "t_final": float(arc.t_final), "events": len(arc.events),
+                      "termination": arc.termination.value}  # fmt: skip
+    _write_json(out / "verify.json", doc)
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     src = Path(args.scenario)
     if (src.exists() and _is_arc_file(src)) or src.suffix == ".npz":
@@ -953,30 +968,61 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         out = writable_dir(args.out, files=_VERIFY_FILES)
     else:
         sc, watch = _scenario(args)
-        out = writable_dir(args.out, files=(*_VERIFY_FILES, "progress.log"))
+        out = writable_dir(args.out, files=(*_VERIFY_FILES, "arc.npz", "progress.log"))
         with _SIGNALS:
             arc, _, failure = _simulate(sc, args, out, watch, write_failure=False)
         if failure is not None:
             cause, message, code = failure
+            _clear_outputs(out, (*_VERIFY_FILES, "arc.npz"))
+            _verify_stub(out, cause, message, code, ["the simulation stopped: nothing was verified"])
             print(f"hybrid-oc verify: the simulation stopped: {cause} - {message}", file=sys.stderr)
             return code
         from hybrid_oc.result import TerminationCause
 
         if arc.termination is TerminationCause.INTERRUPTED:  # asked to stop: no verification
-            print(f"hybrid-oc verify: {arc.message} Not verified.", file=sys.stderr)
-            return _exit_code_of(_SIGNALS.signum)
+            code = _exit_code_of(_SIGNALS.signum)
+            _clear_outputs(out, (*_VERIFY_FILES, "arc.npz"))
+            notes = ["interrupted during the simulation: nothing was verified"]
+            try:
+                arc.save(out / "arc.npz")
+                notes.append("the arc up to the interruption is in arc.npz")
+            except Exception as exc:
+                _raise_if_interrupt(exc)
+                notes.append(f"arc.npz not written: {type(exc).__name__}: {exc}")
+            _verify_stub(out, "interrupted", arc.message, code, notes, arc)
+            print(f"hybrid-oc verify: {arc.message} Not verified ({notes[-1]}).", file=sys.stderr)
+            return code
+        _clear_outputs(out, ("arc.npz",))
     _clear_outputs(out, _VERIFY_FILES)
     from analysis.verify import main_verify
 
     try:
-        report = main_verify(arc, out)
+        with _SIGNALS:  # SIGINT / SIGTERM raise here: the note below says what was written
+            report = main_verify(arc, out)
     except ConfigError:
         raise
+    except KeyboardInterrupt as exc:
+        code = _exit_code_of(exc)
+        written = [n for n in _VERIFY_FILES if (out / n).exists()]
+        name = signal.Signals(code - 128).name if code > 128 else "an interrupt"
+        if "verify.json" in written:  # the checks are complete; some figures are missing
+            doc = json.loads((out / "verify.json").read_text())
+            missing = [n for n in _VERIFY_FILES if n not in written]
+            doc.setdefault("notes", []).append(
+                f"interrupted by {name} while the figures were drawn: {', '.join(missing)} not written"
+            )
+            doc["exit_code"] = code
+            _write_json(out / "verify.json", doc)
+        else:
+            _verify_stub(out, "interrupted", f"Interrupted by {name} during the checks.", code,
+                         ["interrupted during the checks: nothing was verified"], arc)  # fmt: skip
+        print(f"hybrid-oc verify: interrupted by {name}; verify.json says what was written", file=sys.stderr)
+        return code
     except Exception as exc:
         _debug_traceback()
-        print(
-            f"hybrid-oc verify: error: the verification failed: {type(exc).__name__}: {exc}", file=sys.stderr
-        )
+        message = f"the verification failed: {type(exc).__name__}: {exc}"
+        _verify_stub(out, "error", message, EXIT_INTERNAL, ["nothing was verified"], arc)
+        print(f"hybrid-oc verify: error: {message}", file=sys.stderr)
         return EXIT_INTERNAL
     failed = [c.name for c in report.failed]
     if failed:
