@@ -66,7 +66,7 @@ EXIT_CODES = {
     EXIT_BAD_INPUT: "bad input (the message names the field and the value)",
     EXIT_INCOMPLETE: "incomplete: run stopped before the horizon / a verify hypothesis fails / "
     "sweep rows failed or stopped early",
-    EXIT_POSTPROCESS: "run complete but metrics, arc file or figure missing (see notes in result.json)",
+    EXIT_POSTPROCESS: "run complete but metrics, conditioning, arc file or figure missing (see notes in result.json)",
     EXIT_BUSY: "another sweep holds the lock on the output",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C; 143 for SIGTERM)",
 }
@@ -794,6 +794,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             _SIGNALS.abort = None
 
 
+#: Notes that inform without anything missing (exit code 4 is for missing outputs).
+_INFORMATIVE_NOTES = ("figure not drawn", "figure: ")
+
+
+def _missing(notes: list[str]) -> list[str]:
+    """The notes that say an output is missing or incomplete."""
+    return [n for n in notes if not n.startswith(_INFORMATIVE_NOTES) and "arrived as the run ended" not in n]
+
+
 def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: float, Ts: float,
                state: dict[str, Any]) -> int:  # fmt: skip
     """Metrics, conditioning, result.json, arc.npz and the figure of a returned arc."""
@@ -819,6 +828,16 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
     code = state["code"]
     doc = result_document(sc, arc, metrics, wall)
     state["doc"] = doc
+    doc["notes"] = notes
+    doc["exit_code"] = code if not _missing(notes) else (code or EXIT_POSTPROCESS)
+    events_text = _write_json(out / "result.json", doc)  # written first: whatever happens next, it exists
+    wrote = [out / "result.json"]
+    try:  # then the arc, before the analyses that may take long on a large one
+        arc.save(out / "arc.npz")
+        wrote.append(out / "arc.npz")
+    except Exception as exc:
+        _raise_if_interrupt(exc)
+        notes.append(f"arc.npz not written: {type(exc).__name__}: {exc}")
     cond = None
     try:
         from hybrid_oc.conditioning import assess
@@ -828,16 +847,8 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
     except Exception as exc:
         _raise_if_interrupt(exc)
         notes.append(f"conditioning not assessed: {type(exc).__name__}: {exc}")
-    doc["notes"] = notes
-    doc["exit_code"] = code if not notes else (code or EXIT_POSTPROCESS)
-    events_text = _write_json(out / "result.json", doc)  # written first: whatever happens next, it exists
-    wrote = [out / "result.json"]
-    try:
-        arc.save(out / "arc.npz")
-        wrote.append(out / "arc.npz")
-    except Exception as exc:
-        _raise_if_interrupt(exc)
-        notes.append(f"arc.npz not written: {type(exc).__name__}: {exc}")
+    doc["exit_code"] = code if not _missing(notes) else (code or EXIT_POSTPROCESS)
+    _write_json(out / "result.json", doc, events_text)
     if args.no_plot:
         notes.append("figure not drawn (--no-plot)")
     else:
@@ -851,7 +862,7 @@ def _write_run(sc: Any, args: argparse.Namespace, out: Path, arc: Any, wall: flo
         except Exception as exc:
             _raise_if_interrupt(exc)
             notes.append(f"figure skipped: {exc}")
-    missing = [n for n in notes if not n.startswith(("figure not drawn", "figure: "))]
+    missing = _missing(notes)
     if code == EXIT_OK and missing:
         code = EXIT_POSTPROCESS
     doc["exit_code"] = code

@@ -567,7 +567,7 @@ def assess(
             arc, t, node, xb, err, err_fn, safety, near_misses, kinds, near_list, flags, notes, max_listed
         )
     else:
-        _pair_ties(arc, t, node, jump, xb, dt, grazing_mask, safety, kinds, near_list, flags, max_listed)
+        _pair_ties(arc, t, node, jump, xb, dt, grazing_mask, safety, kinds, near_list, flags, notes, max_listed)
         if near_misses:
             _near_misses(
                 arc, t, node, jump, xb, dt, err_fn, safety, kinds, near_list, flags, notes, max_listed
@@ -654,10 +654,10 @@ def _edge_index(network: Any, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 #: Pair kinds that are counted but are not near ties.
-_NOT_ILL_POSED = ("benign", "cascade")
+_NOT_ILL_POSED = ("benign", "cascade", "unclassified")  # unclassified: a flag and a note instead
 
 
-def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, flags, max_listed) -> None:
+def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, flags, notes, max_listed) -> None:
     """Pairs of events of different nodes with overlapping uncertainty intervals.
 
     A pair at one instant in two jumps under a broadcast rule other than the paper's is a
@@ -694,7 +694,18 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
     total = int(cnt.sum())
     if total == 0:
         return
-    p = np.repeat(np.arange(L.size), cnt)
+    cut = L.size
+    if total > _PAIR_LIMIT:  # (a jump that merges J nodes has J^2 / 2 pairs) the earliest only
+        cut = int(np.searchsorted(np.cumsum(cnt), _PAIR_LIMIT, side="right"))
+        cnt = cnt[:cut]
+        later = float(L[cut])  # every pair left out has both windows starting at or after it
+        notes.append(
+            f"near ties: {total} overlapping pairs of windows; the {int(cnt.sum())} whose windows start "
+            f"before t = {later:.6g} s are classified, the rest counted as unclassified (not well posed "
+            "from there on)"
+        )
+        kinds["unclassified"] = total - int(cnt.sum())
+    p = np.repeat(np.arange(cnt.size), cnt)
     q = _ranges(cnt) + p + 1
     a, b = idx[p], idx[q]
     diff = node[a] != node[b]
@@ -708,11 +719,11 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
     e_ab = _edge_index(net, na, nb)
     adjacent = e_ab >= 0
     if _law_moves(arc.law):
-        indptr, dst = np.asarray(net.indptr), np.asarray(net.dst)
-        nbrs = [frozenset(dst[indptr[i] : indptr[i + 1]].tolist()) for i in range(net.n)]
-        shared = np.array(
-            [bool(nbrs[i] & nbrs[j]) for i, j in zip(na.tolist(), nb.tolist(), strict=True)], bool
-        )
+        # rows of the jump map of a and of b (each node and its neighbours) intersect:
+        # adjacent, or a common neighbour (the pattern of A^2)
+        adj = net.adjacency(np.ones(net.m))
+        two = (adj @ adj).tocsr()
+        shared = np.asarray(two[na, nb]).reshape(-1) > 0 if na.size else np.zeros(0, bool)
         benign = ~adjacent & ~shared
     else:
         benign = ~adjacent
@@ -750,6 +761,10 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
     if ill.size:
         k0 = ill[0]
         flags.append((int(a[k0]), float(t[a[k0]]), "merged" if merged[k0] else "near_tie"))
+    if cut < L.size:  # the pairs left out may hold the first ill-posed one: from their earliest event on
+        rest = idx[cut:]
+        k_cut = int(rest[np.argmin(t[rest])])
+        flags.append((k_cut, float(t[k_cut]), "near_tie"))
     for k in ill[:max_listed]:
         x, y = int(a[k]), int(b[k])
         near_list.append({
@@ -762,6 +777,10 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
             "allowance": float(safety * (dt[x] + dt[y])),
         })  # fmt: skip
 
+
+#: Most pairs of overlapping time windows :func:`_pair_ties` classifies (the earliest; a
+#: note says how many were left out). About 100 bytes and 1 us each.
+_PAIR_LIMIT = 4_000_000
 
 #: Most state values (events x (n + 3 m)) :func:`_curvature_grazes` evaluates.
 _CURVATURE_BUDGET = 20_000_000

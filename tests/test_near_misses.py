@@ -126,3 +126,29 @@ def test_a_static_arc_without_trajectory_is_assessed_like_the_stored_one(setc_a5
     a = assess(setc_a5_continuous, near_misses=False)
     b = assess(lean, near_misses=False)
     assert b.to_dict() == a.to_dict()
+
+
+def test_a_huge_merged_jump_is_classified_in_bounded_memory(monkeypatch):
+    """J nodes firing at one instant make J^2 / 2 overlapping pairs: beyond the limit the
+    earliest are classified, the rest counted as unclassified, and the verdict is not
+    well posed from the first event they involve (a note says so)."""
+    from hybrid_oc import conditioning as C
+
+    n = 400
+    net = hoc.Network(n, [(i, i + 1) for i in range(n - 1)], leaders=[0])
+    x0 = np.array([(i % 7) * 0.1 - 0.3 for i in range(n)])  # a lattice: whole groups fire together
+    aut = hoc.HybridAutomaton(net, hoc.FilteredSquareWave(), hoc.OrchestratedCoupling(a_min=0.3, a_max=18.0), 0.05)
+    arc = hoc.simulate_exact(aut, x0, 0.05)
+    full = assess(arc)
+    total = sum(full.near_tie_kinds[k] for k in ("near_tie", "merged", "benign", "cascade"))
+    assert total > 5000 and "unclassified" not in full.near_tie_kinds
+    monkeypatch.setattr(C, "_PAIR_LIMIT", total // 10)
+    cut = assess(arc)
+    kinds = cut.near_tie_kinds
+    classified = sum(kinds[k] for k in ("near_tie", "merged", "benign", "cascade"))
+    assert classified <= total // 10 and classified + kinds["unclassified"] == total
+    assert any("unclassified" in note for note in cut.notes)
+    assert not cut.well_posed and cut.first_ill_posed_event <= full.first_ill_posed_event
+    # what was classified agrees with the full classification, pair for pair
+    listed = {tuple(d["events"]) for d in full.near_tie_list}
+    assert all(tuple(d["events"]) in listed for d in cut.near_tie_list if d["kind"] in ("merged", "near_tie"))
