@@ -12,6 +12,8 @@ import math
 import numbers
 from typing import Any
 
+import numpy as np
+
 __all__ = [
     "ConfigError",
     "HybridOCError",
@@ -60,8 +62,9 @@ def real_number(
     """``float(value)`` if it is a finite real number (``> 0`` with ``positive``).
 
     ``minimum``/``maximum`` are inclusive bounds, ``max_abs`` bounds ``|value|``.
-    Raises :class:`ConfigError` naming ``name`` and the value otherwise (booleans and
-    strings too: ``"1.0"`` is not a number here).
+    Raises :class:`ConfigError` naming ``name`` and the value otherwise (booleans, numpy's
+    too, strings and arrays: ``"1.0"`` is not a number here). numpy scalars
+    (``np.float32(0.5)``, ``np.int64(2)``) are real numbers.
 
     >>> real_number("rtol", 1e-9, positive=True)
     1e-09
@@ -70,7 +73,8 @@ def real_number(
     ...
     hybrid_oc.errors.ConfigError: `rtol` must be finite (got inf).
     """
-    if isinstance(value, bool | str | bytes):
+    # numpy's booleans and arrays of one entry convert to float too: refused like bool
+    if isinstance(value, bool | str | bytes | np.bool_) or (isinstance(value, np.ndarray) and value.ndim):
         raise ConfigError(f"`{name}` must be a real number (got {value!r}).")
     try:
         v = float(value)

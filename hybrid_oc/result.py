@@ -576,6 +576,7 @@ class HybridArc:
             if kind not in TRAJECTORY_KINDS:
                 raise ConfigError(f"unknown trajectory kind {kind!r}")
             _check_arc_arrays(arrs, aut.n, tf)
+            _check_integrals(meta.get("integrals"), aut.n)
             traj = TRAJECTORY_KINDS[kind].from_arrays(aut.size, arrs, meta)
             events = EventTable.from_lists(
                 arrs["ev_time"], arrs["ev_node"], arrs["ev_jump"], arrs["ev_slope"], arrs["ev_x"],
@@ -673,16 +674,21 @@ def _read_arc_file(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 def _check_arc_arrays(arrs: dict[str, np.ndarray], n: int, t_final: float) -> None:
     """Shapes of the event table and the initial state agree with the metadata; the
     initial state is finite and the event times are finite, sorted and in ``[0, t_final]``."""
-    for key in ("x0", "ev_time", "ev_node", "ev_jump", "ev_slope", "ev_x"):
+    for key in ("x0", "ev_time", "ev_node", "ev_jump", "ev_slope", "ev_x", "ev_internal"):
         if key not in arrs:
+            if key == "ev_internal":
+                continue
             raise ConfigError(f"array {key!r} is missing")
-        if not np.issubdtype(arrs[key].dtype, np.number):
-            raise ConfigError(f"array {key!r} is not numeric")
+        # integer columns must be stored as integers (a float or complex column would be
+        # cast silently), the others as real numbers
+        kinds, what = ("iu", "integers") if key in ("ev_node", "ev_jump") else ("iuf", "real numbers")
+        if arrs[key].dtype.kind not in kinds:
+            raise ConfigError(f"array {key!r} has dtype {arrs[key].dtype}, expected {what}")
     if arrs["x0"].shape != (n,):
         raise ConfigError(f"x0 has shape {arrs['x0'].shape}, expected ({n},)")
     k = arrs["ev_time"].shape
-    if "ev_internal" in arrs and not np.issubdtype(arrs["ev_internal"].dtype, np.number):
-        raise ConfigError("array 'ev_internal' is not numeric")
+    if len(k) != 1:
+        raise ConfigError(f"ev_time has shape {k}, expected (K,) (one time per event)")
     for key in ("ev_node", "ev_jump", "ev_slope", "ev_x", *(("ev_internal",) if "ev_internal" in arrs else ())):
         if arrs[key].shape != k:
             raise ConfigError(f"{key} has shape {arrs[key].shape}, expected {k}")
@@ -702,3 +708,20 @@ def _check_arc_arrays(arrs: dict[str, np.ndarray], n: int, t_final: float) -> No
             raise ConfigError(f"ev_time runs outside [0, t_final = {t_final!r}]")
         if np.any(np.diff(arrs["ev_jump"]) < 0) or arrs["ev_jump"][0] < 1:
             raise ConfigError("ev_jump is not a nondecreasing jump counter from 1")
+
+
+def _check_integrals(integrals: Any, n: int) -> None:
+    """The metadata's integrals: a mapping with ``sq_err`` of shape (n,) and a scalar
+    ``effort`` when present (the exact metrics read them as such)."""
+    if not isinstance(integrals, dict):
+        raise ConfigError(f"metadata integrals must be a mapping (got {integrals!r:.100})")
+    for key, shape in (("sq_err", (n,)), ("effort", ())):
+        if key in integrals:
+            try:
+                got = np.asarray(integrals[key], dtype=float).shape
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"metadata integrals.{key} is not numeric (got {integrals[key]!r:.100})"
+                ) from None
+            if got != shape:
+                raise ConfigError(f"metadata integrals.{key} has shape {got}, expected {shape}")

@@ -63,6 +63,7 @@ within the machine's memory; the network within :data:`hybrid_oc.network.MAX_NOD
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -148,7 +149,7 @@ def _check_engine_options(engine: str, options: Any, horizon: float, net: Networ
         elif key in _STR_OPTIONS:
             if not isinstance(v, str):
                 raise ConfigError(f"`{where}` must be a string (got {v!r}).")
-        elif isinstance(v, float) and not math.isfinite(v):
+        elif isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_) and not math.isfinite(float(v)):
             raise ConfigError(f"`{where}` must be finite (got {v!r}).")
         out[key] = v
     from hybrid_oc.engines import engine_options
@@ -203,7 +204,11 @@ class Scenario:
         object.__setattr__(self, "x0", x0)
         for name in ("delta", "horizon"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+            # any real number (Python or numpy scalar: np.float32, np.int64, ...); not a
+            # boolean, a string or an array
+            if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
+                raise ConfigError(f"`{name}` must be a real number > 0 (got {v!r}).")
+            if not (math.isfinite(float(v)) and float(v) > 0):
                 raise ConfigError(f"`{name}` must be > 0 and finite (got {v!r}).")
             object.__setattr__(self, name, float(v))
         check_horizon(self.horizon)
@@ -447,7 +452,11 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "scenario") -> Sce
             )
         leaders = tuple(int(v) - shift for v in np.atleast_1d(net["leaders"]))
         x0_raw = data["x0"]
-        x0_len = len(x0_raw) if isinstance(x0_raw, list | tuple) else None
+        x0_len = (
+            len(x0_raw)
+            if isinstance(x0_raw, list | tuple) or (isinstance(x0_raw, np.ndarray) and x0_raw.ndim == 1)
+            else None
+        )
         if "n" in net:
             n = integer("network.n", net["n"], minimum=2, maximum=MAX_NODES)
             origin = "`network.n`"
@@ -458,13 +467,20 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "scenario") -> Sce
                     f"`network.edges` names node {n - 1 + shift}: more than the limit of {MAX_NODES} nodes "
                     "(hybrid_oc.network.MAX_NODES)."
                 )
-            origin = "`network.edges` (largest node label)"
-            if x0_len is not None and x0_len > n:  # extra nodes: the connectivity check names them
-                n, origin = x0_len, "`x0`"
+            origin = f"`network.edges`, whose largest node label is {n - 1 + shift}"
         if x0_len is not None and x0_len != n:
+            # nodes beyond the edges' labels would be in no edge: say the lengths disagree
+            # rather than that the graph is not connected
+            extra = ""
+            if x0_len > n and "n" not in net:
+                labels = list(range(n + shift, min(x0_len, n + 10) + shift))
+                extra = (
+                    f", or add edges for node(s) {labels}{'...' if x0_len > n + 10 else ''}"
+                    " (a node in no edge would leave the graph not connected)"
+                )
             raise ScenarioError(
-                f"{source}: `x0` has {x0_len} entries but the network has {n} nodes (from {origin}); "
-                "give one initial state per node."
+                f"{source}: `x0` has {x0_len} entries for a network of {n} nodes (from {origin}); "
+                f"give one initial state per node{extra}."
             )
         # labels checked as written (with one_based the Network sees them shifted by one)
         lo_label, hi_label = shift, n - 1 + shift

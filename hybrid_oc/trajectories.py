@@ -68,6 +68,77 @@ def automaton_from_metadata(meta: dict[str, Any]) -> HybridAutomaton:
     )
 
 
+# --------------------------------------------------------------------------- arc-file checks
+#: Coefficient rows each Runge-Kutta method's step interpolant stores
+#: (:mod:`hybrid_oc.interpolant`): DOP853's ``F`` is (7, rows) (scipy's
+#: ``INTERPOLATOR_POWER``), RK45's ``Q`` (rows, 4) and RK23's ``Q`` (rows, 3).
+METHOD_COEFFICIENTS: dict[str, tuple[str, int]] = {
+    "DOP853": ("dop853", 7),
+    "RK45": ("rk", 4),
+    "RK23": ("rk", 3),
+}
+_FAMILY_COEFFICIENTS = {"dop853": (7,), "rk": (3, 4)}
+_DTYPES = {"real": ("iuf", "real numbers"), "int": ("iu", "integers"), "str": ("US", "a string")}
+
+
+def _array(arrs: dict[str, np.ndarray], key: str, kind: str = "real", ndim: int | None = None) -> np.ndarray:
+    """``arrs[key]`` if present with a ``kind`` dtype (real, int or str) and ``ndim``
+    dimensions; :class:`ConfigError` naming the array otherwise."""
+    if key not in arrs:
+        raise ConfigError(f"array {key!r} is missing")
+    a = np.asarray(arrs[key])
+    kinds, what = _DTYPES[kind]
+    if a.dtype.kind not in kinds:
+        raise ConfigError(f"array {key!r} has dtype {a.dtype}, expected {what}")
+    if ndim is not None and a.ndim != ndim:
+        raise ConfigError(f"array {key!r} has shape {a.shape}, expected {ndim} dimension(s)")
+    return a
+
+
+def _shape(key: str, a: np.ndarray, expected: tuple, why: str = "") -> None:
+    if a.shape != tuple(expected):
+        raise ConfigError(f"array {key!r} has shape {a.shape}, expected {tuple(expected)}{why}")
+
+
+def _times(key: str, t: np.ndarray, t_final: float, *, strict: bool = False, sort: bool = True) -> np.ndarray:
+    """``t`` as floats: finite, in ``[0, t_final]`` and sorted (``strict``: increasing)."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return t
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ConfigError(f"{key} holds a time that is not finite ({key}[{bad[0]}] = {float(t[bad[0]])!r})")
+    if t.min() < 0 or t.max() > t_final + _slack(t_final):
+        raise ConfigError(
+            f"{key} runs outside [0, t_final = {t_final!r}] (got [{float(t.min())!r}, {float(t.max())!r}])"
+        )
+    if sort:
+        d = np.diff(t)
+        out = np.flatnonzero(d <= 0 if strict else d < 0)
+        if out.size:
+            k = int(out[0]) + 1
+            order = "strictly increasing" if strict else "sorted"
+            raise ConfigError(
+                f"{key} is not {order} ({key}[{k}] = {float(t[k])!r} after {float(t[k - 1])!r})"
+            )
+    return t
+
+
+def _slack(t: float) -> float:
+    return 1e-12 * max(1.0, abs(t))
+
+
+def _t_final(meta: dict[str, Any]) -> float:
+    return float(meta["t_final"])
+
+
+def _family_string(arrs: dict[str, np.ndarray], key: str) -> str:
+    a = _array(arrs, key, "str")
+    if a.shape != ():
+        raise ConfigError(f"array {key!r} has shape {a.shape}, expected () (one string)")
+    return str(a)
+
+
 def _pairs_by_chunks(evaluate: Any, t: np.ndarray, rows: np.ndarray, chunk: int = 256) -> np.ndarray:
     """:meth:`evaluate_pairs` through ``evaluate(times, rows)``: ``chunk`` pairs at a
     time, each chunk's distinct times at its distinct rows (at most ``chunk^2`` values)."""
@@ -191,13 +262,85 @@ class StepTrajectory(_Stateless):
 
     @classmethod
     def from_arrays(cls, size: int, arrs: dict[str, np.ndarray], meta: dict[str, Any]) -> StepTrajectory:
+        """The trajectory of an arc file's ``traj_*`` arrays (``size`` state rows), each
+        checked against the others and the metadata (:class:`ConfigError` naming it)."""
+        fam = _family_string(arrs, "traj_family")
+        if fam not in _FAMILY_COEFFICIENTS:
+            raise ConfigError(f"traj_family is {fam!r}, expected one of {sorted(_FAMILY_COEFFICIENTS)}")
+        method = (meta.get("options") or {}).get("method")
+        if method is None:
+            counts = _FAMILY_COEFFICIENTS[fam]
+            label = f"the {fam!r} family"
+        else:
+            if method not in METHOD_COEFFICIENTS:
+                raise ConfigError(
+                    f"options.method is {method!r}, expected one of {sorted(METHOD_COEFFICIENTS)}"
+                )
+            mfam, count = METHOD_COEFFICIENTS[method]
+            if mfam != fam:
+                raise ConfigError(
+                    f"traj_family is {fam!r}, but the method {method} stores {mfam!r} interpolants"
+                )
+            counts, label = (count,), method
+        t0 = _array(arrs, "traj_t0", ndim=1)
+        S = t0.size
+        t1 = _array(arrs, "traj_t1", ndim=1)
+        h = _array(arrs, "traj_h", ndim=1)
+        y = _array(arrs, "traj_y")
+        coef = _array(arrs, "traj_coef")
+        _shape("traj_t1", t1, (S,), " (one entry per step, as traj_t0)")
+        _shape("traj_h", h, (S,), " (one entry per step, as traj_t0)")
+        _shape("traj_y", y, (S, size), f" ({S} steps x {size} state rows)")
+        if S == 0:
+            if coef.size:
+                raise ConfigError(f"array 'traj_coef' has shape {coef.shape}, expected no entries (no steps)")
+        else:
+            p = coef.shape[1 if fam == "dop853" else 2] if coef.ndim == 3 else counts[0]
+            p = p if p in counts else counts[0]
+            expect = (S, p, size) if fam == "dop853" else (S, size, p)
+            why = (
+                f" ({S} steps x {p} coefficient rows of {label} x {size} state rows)"
+                if fam == "dop853"
+                else f" ({S} steps x {size} state rows x {p} coefficients of {label})"
+            )
+            _shape("traj_coef", coef, expect, why)
+        tf = _t_final(meta)
+        t0 = _times("traj_t0", t0, tf)
+        t1 = _times("traj_t1", t1, tf)
+        h = np.asarray(h, dtype=float)
+        if S:
+            if t0[0] != 0.0:
+                raise ConfigError(f"traj_t0 must start at 0 (got traj_t0[0] = {float(t0[0])!r})")
+            if abs(t1[-1] - tf) > _slack(tf):
+                raise ConfigError(
+                    f"traj_t1 must end at t_final = {tf!r} (got traj_t1[-1] = {float(t1[-1])!r})"
+                )
+            bad = np.flatnonzero(~(t1 > t0))
+            if bad.size:
+                k = int(bad[0])
+                raise ConfigError(
+                    f"step {k} is empty or reversed (traj_t0[{k}] = {float(t0[k])!r}, traj_t1[{k}] = {float(t1[k])!r})"
+                )
+            gap = np.flatnonzero(np.abs(t0[1:] - t1[:-1]) > _slack(tf))
+            if gap.size:
+                k = int(gap[0]) + 1
+                raise ConfigError(
+                    f"the steps are not contiguous (traj_t0[{k}] = {float(t0[k])!r}, traj_t1[{k - 1}] = {float(t1[k - 1])!r})"
+                )
+            bad = np.flatnonzero(~(np.isfinite(h) & (h >= (t1 - t0) * (1 - 1e-12))))
+            if bad.size:
+                k = int(bad[0])
+                raise ConfigError(
+                    f"traj_h[{k}] = {float(h[k])!r} is not a finite step length covering [traj_t0, traj_t1] = "
+                    f"[{float(t0[k])!r}, {float(t1[k])!r}]"
+                )
         self = cls(size)
-        self._family = str(arrs["traj_family"])
-        self._t0 = arrs["traj_t0"].tolist()
-        self._t1 = arrs["traj_t1"].tolist()
-        self._h = arrs["traj_h"].tolist()
-        self._y = list(arrs["traj_y"])
-        self._c = list(arrs["traj_coef"])
+        self._family = fam
+        self._t0 = t0.tolist()
+        self._t1 = t1.tolist()
+        self._h = h.tolist()
+        self._y = list(np.asarray(y, dtype=float))
+        self._c = list(np.asarray(coef, dtype=float))
         return self
 
 
@@ -303,18 +446,30 @@ class ClosedWeightTrajectory(_Stateless):
 
         n = int(meta["network"]["n"])
         m = (size - n) // 3
+        if size != n + 3 * m:
+            raise ConfigError(f"state size {size} is not n + 3 m for n = {n}")
         basis = coupling_from_dict(meta["coupling"]).filter_closed_form().basis
-        ta = np.asarray(arrs["traj_anchor_t"], dtype=float)
-        coef = np.asarray(arrs["traj_anchor_coef"], dtype=float)
+        ta = _array(arrs, "traj_anchor_t")
+        coef = _array(arrs, "traj_anchor_coef")
         if ta.ndim != 1 or coef.shape != (ta.size, m, 3, basis.nb):
             raise ConfigError(
                 f"traj_anchor_t / traj_anchor_coef have shapes {ta.shape} / {coef.shape}, "
                 f"expected (K,) / (K, {m}, 3, {basis.nb})"
             )
+        ta = np.asarray(ta, dtype=float)
         if not (np.all(np.isfinite(ta)) and np.all(np.diff(ta) > 0)):
             raise ConfigError("traj_anchor_t must be finite and increasing")
+        steps = StepTrajectory.from_arrays(n, arrs, meta)
+        tf = _t_final(meta)
+        if steps.n_steps and (ta.size == 0 or ta[0] != steps.t_start):
+            first = float(ta[0]) if ta.size else None
+            raise ConfigError(
+                f"traj_anchor_t must start where the steps do, at {steps.t_start!r} (got {first!r})"
+            )
+        if ta.size and ta[-1] > tf + _slack(tf):
+            raise ConfigError(f"traj_anchor_t runs past t_final = {tf!r} (got {float(ta[-1])!r})")
         self = cls(n, m, basis)
-        self.steps = StepTrajectory.from_arrays(n, arrs, meta)
+        self.steps = steps
         self._ta = ta.tolist()
         self._coef = list(coef)
         return self
@@ -355,7 +510,20 @@ class GridTrajectory(_Stateless):
 
     @classmethod
     def from_arrays(cls, size: int, arrs: dict[str, np.ndarray], meta: dict[str, Any]) -> GridTrajectory:
-        return cls(arrs["traj_grid_t"], arrs["traj_grid_y"])
+        """The grid of an arc file: ``traj_grid_t`` finite and strictly increasing from 0 to
+        ``t_final``, ``traj_grid_y`` of shape (len(t), size) (:class:`ConfigError` otherwise)."""
+        t = _array(arrs, "traj_grid_t", ndim=1)
+        y = _array(arrs, "traj_grid_y")
+        _shape("traj_grid_y", y, (t.size, size), f" ({t.size} samples x {size} state rows)")
+        if t.size == 0:
+            raise ConfigError("array 'traj_grid_t' is empty, expected at least the sample at t = 0")
+        tf = _t_final(meta)
+        t = _times("traj_grid_t", t, tf, strict=True)
+        if t[0] != 0.0 or abs(t[-1] - tf) > _slack(tf):
+            raise ConfigError(
+                f"traj_grid_t must run from 0 to t_final = {tf!r} (got [{float(t[0])!r}, {float(t[-1])!r}])"
+            )
+        return cls(t, np.asarray(y, dtype=float))
 
 
 # --------------------------------------------------------------------------- exact
@@ -421,10 +589,7 @@ class _LogEvaluator(_Stateless):
 
     def __init__(self, traj: ExactTrajectory) -> None:
         self.traj = traj
-        opts = ExactOptions(**{k: v for k, v in traj.opts.items() if k in ExactOptions.__dataclass_fields__})
-        bases = ClosedFormMachine(traj.aut, traj.x0, traj.horizon, opts, predict=False)
-        self.u_basis = bases.u_basis
-        self.weight_basis = bases.weight_basis
+        self.u_basis, self.weight_basis = traj._bases()
         self._groups: tuple[np.ndarray, np.ndarray] | None = None
 
     def evaluate(self, t: np.ndarray, rows: slice | np.ndarray | None = None) -> np.ndarray:
@@ -563,6 +728,7 @@ class ExactTrajectory:
         self.ev_jump = np.asarray(ev_jump, np.int64)
         self.opts = dict(opts)
         self.size = aut.size
+        self._basis_cache: tuple[Any, Any] | None = None
 
     @property
     def n_steps(self) -> int:
@@ -592,24 +758,131 @@ class ExactTrajectory:
 
     @classmethod
     def from_arrays(cls, size: int, arrs: dict[str, np.ndarray], meta: dict[str, Any]) -> ExactTrajectory:
+        """The trajectory of an arc file's ``traj_exact_*`` arrays, each checked against the
+        others, the event table and the metadata (:class:`ConfigError` naming it): the
+        operation log's times, kinds and arguments, and the anchor logs' items, times and
+        row widths (``1 +`` the ``u`` basis size for nodes, ``3 x`` the weight basis size
+        for edges, the bases built as evaluation builds them)."""
         aut = automaton_from_metadata(meta)
-        logs = {}
-        if "traj_exact_node_item" in arrs:
-            logs = {
-                "node_log": AnchorLog.from_arrays(aut.n, arrs, "traj_exact_node"),
-                "edge_log": AnchorLog.from_arrays(aut.m, arrs, "traj_exact_edge"),
-            }
-        return cls(
-            aut,
-            arrs["x0"],
-            meta["t_final"],
-            arrs["traj_exact_ops"],
-            arrs["ev_node"],
-            arrs["ev_x"],
-            arrs["ev_jump"] - 1,
-            json.loads(str(arrs["traj_exact_opts"])),
-            **logs,
+        n = aut.n
+        tf = _t_final(meta)
+        x0 = _array(arrs, "x0")
+        _shape("x0", x0, (n,))
+        ops = _array(arrs, "traj_exact_ops", ndim=2)
+        if ops.shape[1] != 3:
+            raise ConfigError(
+                f"array 'traj_exact_ops' has shape {ops.shape}, expected (K, 3) (rows time, kind, arg)"
+            )
+        ops = np.asarray(ops, dtype=float)
+        _times("traj_exact_ops[:, 0]", ops[:, 0], tf)
+        kind, arg = ops[:, 1], ops[:, 2]
+        bad = np.flatnonzero(~np.isin(kind, (0.0, 1.0, 2.0)))
+        if bad.size:
+            raise ConfigError(
+                f"traj_exact_ops row {bad[0]} has kind {float(kind[bad[0]])!r}, expected 0 (jump), 1 (kink) or 2 (switch)"
+            )
+        bad = np.flatnonzero(~(np.isfinite(arg) & (arg == np.round(arg))))
+        if bad.size:
+            raise ConfigError(
+                f"traj_exact_ops row {bad[0]} has argument {float(arg[bad[0]])!r}, expected an integer"
+            )
+        ev_time = np.asarray(_array(arrs, "ev_time", ndim=1), dtype=float)
+        ev_jump = _array(arrs, "ev_jump", "int", ndim=1)
+        first = (
+            np.flatnonzero(np.diff(ev_jump, prepend=ev_jump[:1] - 1))
+            if ev_jump.size
+            else np.empty(0, np.int64)
         )
+        jumps = np.flatnonzero(kind == 0)
+        if jumps.size != first.size or not np.array_equal(arg[jumps], np.arange(jumps.size)):
+            raise ConfigError(
+                f"traj_exact_ops holds {jumps.size} jumps (arguments {arg[jumps][:5].astype(int).tolist()}...), "
+                f"expected the {first.size} jumps of the event table numbered 0, 1, ..."
+            )
+        off = np.flatnonzero(np.abs(ops[jumps, 0] - ev_time[first]) > _slack(tf))
+        if off.size:
+            q = int(off[0])
+            raise ConfigError(
+                f"traj_exact_ops jump {q} is at t = {float(ops[jumps[q], 0])!r}, its events at {float(ev_time[first[q]])!r}"
+            )
+        kinks = arg[kind == 1]
+        if kinks.size and (kinks.min() < 0 or kinks.max() >= n):
+            raise ConfigError(
+                f"traj_exact_ops holds a kink of a node outside 0..{n - 1} (got {kinks.min():g}..{kinks.max():g})"
+            )
+        opts = json.loads(_family_string(arrs, "traj_exact_opts"))
+        if not isinstance(opts, dict):
+            raise ConfigError(f"traj_exact_opts must hold a JSON object (got {opts!r:.100})")
+        log_keys = [f"traj_exact_{w}_{a}" for w in ("node", "edge") for a in ("item", "time", "rows")]
+        present = [k for k in log_keys if k in arrs]
+        logs = {}
+        self = cls(aut, x0, tf, ops, arrs["ev_node"], arrs["ev_x"], ev_jump - 1, opts)
+        if present:
+            missing = [k for k in log_keys if k not in arrs]
+            if missing:
+                raise ConfigError(f"the anchor logs are incomplete: array(s) {missing} are missing")
+            u_basis, weight_basis = self._bases()
+            logs = {
+                "node_log": _anchor_log(arrs, "traj_exact_node", n, 1 + u_basis.nb, tf, "node",
+                                        f"1 + {u_basis.nb} u-basis coefficients"),
+                "edge_log": _anchor_log(arrs, "traj_exact_edge", aut.m, 3 * weight_basis.nb, tf, "edge",
+                                        f"3 x {weight_basis.nb} weight-basis coefficients"),
+            }  # fmt: skip
+            self.node_log, self.edge_log = logs["node_log"], logs["edge_log"]
+        return self
+
+    def _bases(self) -> tuple[Any, Any]:
+        """The closed-form machine's ``u`` and weight bases (built once)."""
+        if self._basis_cache is None:
+            opts = ExactOptions(
+                **{k: v for k, v in self.opts.items() if k in ExactOptions.__dataclass_fields__}
+            )
+            mach = ClosedFormMachine(self.aut, self.x0, self.horizon, opts, predict=False)
+            self._basis_cache = (mach.u_basis, mach.weight_basis)
+        return self._basis_cache
+
+
+def _anchor_log(
+    arrs: dict[str, np.ndarray], prefix: str, count: int, width: int, t_final: float, what: str, why: str
+) -> AnchorLog:
+    """The :class:`AnchorLog` of ``{prefix}_item/_time/_rows``, checked: items in
+    ``0..count-1`` in order (as saved), every item with a record at ``t = 0``, times finite,
+    in ``[0, t_final]`` and sorted per item, rows of shape (records, ``width``)."""
+    ki, kt, kr = f"{prefix}_item", f"{prefix}_time", f"{prefix}_rows"
+    item = _array(arrs, ki, "int", ndim=1)
+    time = _array(arrs, kt, ndim=1)
+    rows = _array(arrs, kr)
+    N = item.size
+    _shape(kt, time, (N,), f" (one time per record, as {ki})")
+    _shape(kr, rows, (N, width), f" ({N} records x {why})")
+    if N == 0 or item.min() < 0 or item.max() >= count:
+        got = f"{int(item.min())}..{int(item.max())}" if N else "no records"
+        raise ConfigError(f"{ki} must hold {what}s 0..{count - 1} (got {got})")
+    if np.any(np.diff(item) < 0):
+        k = int(np.flatnonzero(np.diff(item) < 0)[0]) + 1
+        raise ConfigError(f"{ki} is not sorted ({ki}[{k}] = {int(item[k])} after {int(item[k - 1])})")
+    time = _times(kt, time, t_final, sort=False)
+    back = np.flatnonzero((np.diff(item) == 0) & (np.diff(time) < 0))
+    if back.size:
+        k = int(back[0]) + 1
+        raise ConfigError(
+            f"{kt} is not sorted for {what} {int(item[k])} ({kt}[{k}] = {float(time[k])!r} after {float(time[k - 1])!r})"
+        )
+    starts = np.searchsorted(item, np.arange(count))
+    absent = np.flatnonzero((starts >= N) | (item[np.minimum(starts, N - 1)] != np.arange(count)))
+    if absent.size:
+        raise ConfigError(f"{ki} has no record of {what}(s) {absent[:10].tolist()}")
+    late = np.flatnonzero(time[starts] != 0.0)
+    if late.size:
+        i = int(late[0])
+        raise ConfigError(
+            f"{kt}: the first record of {what} {i} is at t = {float(time[starts[i]])!r}, expected 0"
+        )
+    return AnchorLog.from_arrays(
+        count,
+        {ki: np.asarray(item, dtype=np.int64), kt: time, kr: np.asarray(rows, dtype=float)},
+        prefix,
+    )
 
 
 #: Trajectory classes by the ``kind`` stored in an arc file.
