@@ -23,6 +23,7 @@ reason in :attr:`Metrics.note`, never an exception.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -193,8 +194,9 @@ def arc_metrics(arc: Any, Ts: float = 1e-3, *, chunk: int = 4096, closed_forms: 
     memory ``O(chunk (n + m))``. ``closed_forms=False`` makes every arc take that pass
     (a cross-check: both agree to rounding).
     """
-    if isinstance(Ts, bool) or not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
+    if isinstance(Ts, bool | np.bool_) or not (isinstance(Ts, numbers.Real) and math.isfinite(Ts) and Ts > 0):
         raise ConfigError(f"`Ts` must be > 0 and finite (got {Ts!r}).")
+    Ts = float(Ts)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"`chunk` must be an integer >= 1 (got {chunk!r}).")
     if not isinstance(closed_forms, bool):

@@ -99,6 +99,7 @@ import io
 import itertools
 import json
 import math
+import numbers
 import os
 import re
 import socket
@@ -270,7 +271,7 @@ class RunSpec:
             raise ConfigError(f"`overrides` must be a mapping (got {self.overrides!r}).")
         object.__setattr__(self, "overrides", _jsonable(dict(self.overrides)))
         if isinstance(self.Ts, bool) or not (
-            isinstance(self.Ts, int | float) and math.isfinite(self.Ts) and self.Ts > 0
+            isinstance(self.Ts, numbers.Real) and math.isfinite(self.Ts) and self.Ts > 0
         ):
             raise ConfigError(f"`Ts` must be > 0 and finite (got {self.Ts!r}).")
         object.__setattr__(self, "Ts", float(self.Ts))

@@ -401,3 +401,13 @@ def test_a_matching_x0_still_loads(tmp_path):
     path.write_text(_TOML.format(x0=[0.6, -0.4, 0.2, -0.8], extra=""))
     sc = hoc.load_scenario(path)
     assert sc.network.n == 4 and sc.x0.tolist() == [0.6, -0.4, 0.2, -0.8]
+
+
+def test_metrics_and_run_specs_take_numpy_scalars():
+    from hybrid_oc.sweep import RunSpec
+
+    arc = hoc.simulate("ex1-setc-a1", engine="exact", horizon=2.0)
+    assert arc.metrics(np.float64(0.002)).rmse == arc.metrics(0.002).rmse
+    assert RunSpec("ex1-setc-a1", {}, Ts=np.float32(0.5)).Ts == 0.5
+    with pytest.raises(ConfigError, match="`Ts` must be > 0"):
+        arc.metrics(np.bool_(True))
