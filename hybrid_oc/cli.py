@@ -34,6 +34,7 @@ paper); arrays, ``result.json``, ``arc.npz`` and CSV files use 0-based indices
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -42,6 +43,7 @@ import platform
 import signal
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -556,18 +558,19 @@ def _scenario(args: argparse.Namespace) -> tuple[Any, float | None]:
     ]
     if inapplicable:
         raise ConfigError(f"option(s) {', '.join(inapplicable)} do not apply to the {engine!r} engine.")
-    if ov:
-        sc = sc.with_overrides(**ov)
-    if args.Ts is not None and sc.engine == "sampled":  # the engine may come from the file
-        sc = sc.with_overrides(Ts=args.Ts)
+    # every option in one step: a horizon is checked against the Ts it runs with
+    if args.Ts is not None and engine == "sampled":  # the engine may come from the file
+        ov["Ts"] = args.Ts
     if args.max_events is not None:
-        sc = sc.with_overrides(max_events=args.max_events)
+        ov["max_events"] = args.max_events
     watch = None
     if args.max_wall is not None:
         if "max_wall" in fields:
-            sc = sc.with_overrides(max_wall=args.max_wall)
+            ov["max_wall"] = args.max_wall
         else:  # engine without the option yet: the progress callback stops the run
             watch = args.max_wall
+    if ov:
+        sc = sc.with_overrides(**ov)
     check_grid(sc.horizon, _metrics_Ts(args, sc), name="--Ts")
     return sc, watch
 
@@ -751,10 +754,30 @@ def writable_dir(path: Path, *, name: str = "--out", files: tuple[str, ...] = ()
     return _wd(path, name=name, files=files)
 
 
+@contextlib.contextmanager
+def _new_dir_removed_on_refusal(path: Any) -> Iterator[None]:
+    """Bad input found once ``--out`` exists (what only the engine can tell) leaves no
+    empty directory behind that the command created."""
+    p = Path(path)
+    existed = p.exists()
+    try:
+        yield
+    except ConfigError:
+        if not existed:
+            with contextlib.suppress(OSError):
+                p.rmdir()  # only if still empty
+        raise
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    sc, watch = _scenario(args)
+    with _new_dir_removed_on_refusal(args.out):
+        return _run_into(sc, watch, args)
+
+
+def _run_into(sc: Any, watch: float | None, args: argparse.Namespace) -> int:
     from hybrid_oc.result import TerminationCause
 
-    sc, watch = _scenario(args)
     Ts = _metrics_Ts(args, sc)
     out = writable_dir(args.out, files=("result.json", "arc.npz", "figure.png", "progress.log"))
     with _SIGNALS:
@@ -979,9 +1002,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         out = writable_dir(args.out, files=_VERIFY_FILES)
     else:
         sc, watch = _scenario(args)
-        out = writable_dir(args.out, files=(*_VERIFY_FILES, "arc.npz", "progress.log"))
-        with _SIGNALS:
-            arc, _, failure = _simulate(sc, args, out, watch, write_failure=False)
+        with _new_dir_removed_on_refusal(args.out):
+            out = writable_dir(args.out, files=(*_VERIFY_FILES, "arc.npz", "progress.log"))
+            with _SIGNALS:
+                arc, _, failure = _simulate(sc, args, out, watch, write_failure=False)
         if failure is not None:
             cause, message, code = failure
             _clear_outputs(out, (*_VERIFY_FILES, "arc.npz"))

@@ -474,7 +474,7 @@ def test_stop_run_cannot_claim_the_horizon():
 def test_the_exact_engine_refuses_a_command_table_it_cannot_build(tmp_path, capsys):
     rc, _, err = _run(["run", "ex1-setc-a1", "--engine", "exact", "--horizon", "1e8", "--Ts", "100",
                        "--out", str(tmp_path / "o")], capsys)  # fmt: skip
-    assert rc == 2 and "switches up to horizon" in err and list((tmp_path / "o").iterdir()) == []
+    assert rc == 2 and "switches up to horizon" in err and not (tmp_path / "o").exists()  # nor an empty --out
 
 
 def test_a_scenario_named_like_the_writers_placeholder_keeps_its_name(tmp_path):
