@@ -41,17 +41,33 @@ Every member that fails (an exception, or a run that ends before the horizon) is
 recorded with its termination cause or error; ``DIR/sensitivity.json`` is always
 written. Figures: ``DIR/sensitivity_metrics.png`` (strip plots per metric and family,
 nominal marked) and ``DIR/predictability.png`` (horizon against ``p``, log scale).
+
+Termination: ``sensitivity.json`` holds ``termination`` = ``{"cause": "complete" |
+"interrupted", "signal": null | "SIGINT" | "SIGTERM", "partial", "nominal_done",
+"members_done", "members_total", "by_family": {family: {"done", "total"}}}``. Ctrl-C
+(SIGINT) or SIGTERM stops the ensemble at once (the process pool too): the members that
+finished are kept, and the file has its usual structure over them (``members``,
+``distributions``, ``predictability`` computed from the finished members only,
+``termination.partial`` true, a note saying so), without figures; the exit code is
+130 / 143. :func:`run_sensitivity` raises :class:`SensitivityInterrupted` (a
+:class:`KeyboardInterrupt`) whose ``result`` is that partial result. Progress lines never
+stop a run: a closed stderr (``2>&1 | head``) only ends them.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
+import contextlib
 import json
 import math
+import os
+import signal
 import sys
+import threading
 import time
 import traceback
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -59,12 +75,13 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, HybridOCError, real_number
-from hybrid_oc.pools import OwnPool, interrupt_exit_code, max_local_workers, terminate_as_interrupt
+from hybrid_oc.pools import OwnPool, Terminated, interrupt_exit_code, max_local_workers
 
 __all__ = [
     "DEFAULT_HORIZONS_PERTURB",
     "METRICS",
     "SAMPLED_TS",
+    "SensitivityInterrupted",
     "SensitivityResult",
     "add_parser",
     "departure_time",
@@ -83,6 +100,114 @@ _QUANTILES = (0.05, 0.5, 0.95)
 #: Smallest coefficient of determination of the fit ``H = a + b log p`` (over at least
 #: three sizes) for which the rate ``lambda`` is called exponential.
 EXPONENTIAL_R2 = 0.8
+
+
+# --------------------------------------------------------------------------- interruptions
+class SensitivityInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM: then also a :class:`~hybrid_oc.pools.Terminated`) during
+    :func:`run_sensitivity`; ``result`` is the :class:`SensitivityResult` of the members
+    that finished (``result.termination`` says how many of how many)."""
+
+    signum = int(signal.SIGINT)
+
+    def __init__(self, result: SensitivityResult) -> None:
+        t = result.termination
+        super().__init__(
+            f"interrupted by {t.get('signal')} after {t.get('members_done')} of {t.get('members_total')} members"
+        )
+        self.result = result
+
+    @staticmethod
+    def of(result: SensitivityResult, cause: BaseException) -> SensitivityInterrupted:
+        """The exception for ``result``, a :class:`Terminated` too when ``cause`` is one."""
+        return (_SensitivityTerminated if isinstance(cause, Terminated) else SensitivityInterrupted)(result)
+
+
+class _SensitivityTerminated(SensitivityInterrupted, Terminated):
+    signum = int(signal.SIGTERM)
+
+
+def _signal_name(exc: BaseException) -> str:
+    return "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+
+
+def _interrupt_in(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The interrupt behind ``exc`` (a signal handled while compiled code returns reaches
+    Python as ``SystemError`` whose cause or context is the handler's exception)."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
+#: Set while an interrupted ensemble keeps what it has (harvests, stops its pool,
+#: assembles and writes the partial result): :func:`_signals_once` ignores signals then.
+_LAST_WORDS = [0]
+
+
+@contextlib.contextmanager
+def _last_words() -> Iterator[None]:
+    _LAST_WORDS[0] += 1
+    try:
+        yield
+    finally:
+        _LAST_WORDS[0] -= 1
+
+
+@contextlib.contextmanager
+def _signals_once() -> Iterator[None]:
+    """Within the block (main thread only), SIGINT raises :class:`KeyboardInterrupt` and
+    SIGTERM :class:`~hybrid_oc.pools.Terminated`, except while the finished members are
+    being kept (:func:`_last_words`): a repeated signal must not cost them. A SIGINT
+    ignored at start-up (``nohup``, a background job of a script) stays ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if _LAST_WORDS[0]:
+            return
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    saved: dict[int, Any] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if sig == signal.SIGINT and signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        saved[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
+
+
+def _devnull(stream: Any) -> None:
+    """Point ``stream``'s file descriptor at /dev/null (its reader is gone): later writes
+    and the interpreter's final flush stay quiet (as ``hybrid-oc`` does for stdout)."""
+    try:
+        fd = stream.fileno()
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, fd)
+        finally:
+            os.close(null)
+    except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+        pass
+
+
+def _write(name: str, text: str) -> bool:
+    """Write ``text`` to ``sys.<name>``; ``False`` (and the stream silenced) when it is
+    closed: a closed pipe is not a reason to stop, nor an error of the run."""
+    stream = getattr(sys, name)
+    try:
+        stream.write(text)
+        stream.flush()
+        return True
+    except (OSError, ValueError):
+        _devnull(stream)
+        return False
 
 
 # --------------------------------------------------------------------------- one member
@@ -143,6 +268,9 @@ def _run_member(task: dict[str, Any]) -> dict[str, Any]:
 
             out["conditioning"] = assess(arc).to_dict()
     except Exception as exc:  # recorded, not raised: every run ends with sensitivity.json
+        intr = _interrupt_in(exc)
+        if intr is not None:  # a signal that reached Python inside compiled code
+            raise intr from None
         out["error"] = f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, HybridOCError):
             out["traceback"] = traceback.format_exc(limit=6)
@@ -294,6 +422,10 @@ class SensitivityResult:
         What was skipped and why.
     wall_time : float
         Seconds.
+    termination : dict
+        ``cause`` (``"complete"`` or ``"interrupted"``), ``signal``, ``partial``,
+        ``nominal_done``, ``members_done``, ``members_total`` and ``by_family``
+        (module docstring); empty in files written before it existed.
     """
 
     scenario: str
@@ -305,12 +437,23 @@ class SensitivityResult:
     predictability: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     wall_time: float = 0.0
+    termination: dict = field(default_factory=dict)
 
     @property
     def failed(self) -> list[dict]:
-        """Members (and the nominal run) that raised or ended before the horizon."""
+        """Members (and the nominal run) that raised or ended before the horizon (a
+        nominal run cut short by an interruption is not one: ``termination`` says so)."""
         every = [self.nominal, *self.members]
-        return [m for m in every if m.get("error") or m.get("termination") not in ("t_reached_end",)]
+        return [
+            m
+            for m in every
+            if m.get("finished", True) and (m.get("error") or m.get("termination") not in ("t_reached_end",))
+        ]
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether an interruption (Ctrl-C, SIGTERM) ended the run (``termination``)."""
+        return self.termination.get("cause") == "interrupted"
 
     def spread(self, metric: str, family: str = "x0") -> float | None:
         """``max - min`` of ``metric`` over ``family`` (``None`` without data)."""
@@ -328,6 +471,7 @@ class SensitivityResult:
             "members": self.members,
             "notes": self.notes,
             "wall_time": self.wall_time,
+            "termination": self.termination,
         }
 
     @classmethod
@@ -344,22 +488,34 @@ class SensitivityResult:
             predictability=dict(d.get("predictability", {})),
             notes=list(d.get("notes", [])),
             wall_time=float(d.get("wall_time", 0.0)),
+            termination=dict(d.get("termination") or {}),
         )
 
     def save(self, out: str | Path, *, figures: bool = True) -> Path:
-        """Write ``out/sensitivity.json`` (and the two figures); returns the JSON path."""
+        """Write ``out/sensitivity.json`` (and the two figures); returns the JSON path.
+
+        The JSON is written first, and atomically (a kill leaves the old file or the new).
+        """
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         path = out / "sensitivity.json"
-        path.write_text(json.dumps(_jsonable(self.to_dict()), indent=1, allow_nan=False))
+        self._write_json(path)
         if figures:
             try:
                 plot_metrics(self, out / "sensitivity_metrics.png")
                 plot_predictability(self, out / "predictability.png")
             except Exception as exc:  # a figure must not cost the JSON
+                intr = _interrupt_in(exc)
+                if intr is not None:  # an interruption, not a failed figure
+                    raise intr from None
                 self.notes.append(f"figures failed: {type(exc).__name__}: {exc}")
-                path.write_text(json.dumps(_jsonable(self.to_dict()), indent=1, allow_nan=False))
+                self._write_json(path)
         return path
+
+    def _write_json(self, path: Path) -> None:
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(_jsonable(self.to_dict()), indent=1, allow_nan=False))
+        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: str | Path) -> SensitivityResult:
@@ -373,6 +529,17 @@ class SensitivityResult:
         """A short table: metric distributions and the predictability rate."""
         lines = [f"sensitivity   {self.scenario}   engine = {self.engine}   "
                  f"perturb = {self.settings.get('perturb'):g}, samples = {self.settings.get('samples')}"]  # fmt: skip
+        term = self.termination
+        if self.interrupted:
+            lines.append(
+                f"INTERRUPTED ({term.get('signal')}): {term.get('members_done')} of {term.get('members_total')} "
+                f"members finished{'' if term.get('nominal_done', True) else ', the nominal run did not'}"
+                + (
+                    "; partial: everything below is over the finished members only"
+                    if term.get("partial")
+                    else ""
+                )
+            )
         cond = self.nominal.get("conditioning")
         if cond:
             lines.append(f"nominal conditioning: {cond.get('verdict')}")
@@ -553,12 +720,6 @@ def run_sensitivity(
             "conditioning": conditioning,
         }
 
-    # nominal first, in this process
-    nom = _run_member(task({}, with_metrics=True, conditioning=True))
-    nominal = _record(nom, family="nominal", label="nominal", perturb=0.0, overrides={})
-    if progress:
-        _report(nominal)
-
     specs: list[tuple[dict, dict]] = []
     rng = np.random.default_rng([seed, 0])
     for s in range(samples):
@@ -582,14 +743,94 @@ def run_sensitivity(
             }
             specs.append((meta, task({"x0": xp}, with_metrics=False)))
 
-    results = _execute([t for _, t in specs], workers, notes, progress, [m for m, _ in specs])
-    members = [_record(r, **meta) for (meta, _), r in zip(specs, results, strict=True)]
+    # nominal first, in this process; the members then fill `results` as they finish, so
+    # that an interruption (Ctrl-C, SIGTERM) keeps every member that finished before it
+    report = _Progress(progress)
+    nom: dict[str, Any] | None = None
+    results: list[dict | None] = [None] * len(specs)
+    interrupt: KeyboardInterrupt | None = None
+    try:
+        nom = _run_member(task({}, with_metrics=True, conditioning=True))
+        report(_record(nom, family="nominal", label="nominal", perturb=0.0, overrides={}))
+        _execute([t for _, t in specs], workers, notes, report, [m for m, _ in specs], results)
+    except KeyboardInterrupt as exc:
+        interrupt = exc
+    with _last_words() if interrupt is not None else contextlib.nullcontext():
+        result = _assemble(
+            sc, engine, specs, nom, results, notes, interrupt,
+            n=n, sizes=sizes, departure_tol=departure_tol,
+            settings={
+                "perturb": perturb,
+                "samples": samples,
+                "seed": seed,
+                "horizons_perturb": sizes,
+                "horizon_samples": horizon_samples,
+                "departure_tol": None,  # set by _assemble
+                "metrics": mode,
+                "metrics_Ts": metrics_Ts,
+                "variants": variants,
+                "horizon": sc.horizon,
+                "overrides": {k: v for k, v in base.items() if k != "x0"},
+                "x0": x0.tolist(),
+            },
+        )  # fmt: skip
+        result.wall_time = time.perf_counter() - t_start
+    if interrupt is not None:
+        raise SensitivityInterrupted.of(result, interrupt) from interrupt
+    return result
+
+
+def _assemble(
+    sc: Any,
+    engine: str,
+    specs: list[tuple[dict, dict]],
+    nom: dict[str, Any] | None,
+    results: list[dict | None],
+    notes: list[str],
+    interrupt: BaseException | None,
+    *,
+    n: int,
+    sizes: list[float],
+    departure_tol: float | None,
+    settings: dict[str, Any],
+) -> SensitivityResult:
+    """The result over the members that finished (all of them unless ``interrupt``)."""
+    by_family: dict[str, dict[str, int]] = {}
+    for (meta, _), r in zip(specs, results, strict=True):
+        count = by_family.setdefault(meta["family"], {"done": 0, "total": 0})
+        count["total"] += 1
+        count["done"] += r is not None
+    done = [(meta, r) for (meta, _), r in zip(specs, results, strict=True) if r is not None]
+    termination: dict[str, Any] = {
+        "cause": "complete" if interrupt is None else "interrupted",
+        "signal": None if interrupt is None else _signal_name(interrupt),
+        "partial": nom is None or len(done) < len(specs),
+        "nominal_done": nom is not None,
+        "members_done": len(done),
+        "members_total": len(specs),
+        "by_family": by_family,
+    }
+    if interrupt is not None:
+        termination["message"] = (
+            f"Interrupted by {termination['signal']} after {len(done)} of {len(specs)} members"
+            + ("" if nom is not None else " (the nominal run did not finish)")
+            + (": members, distributions and predictability are over the finished members only."
+               if termination["partial"] else ": every member had finished.")
+        )  # fmt: skip
+        notes.append(termination["message"])
+    if nom is None:
+        nominal = _record({}, family="nominal", label="nominal", perturb=0.0, overrides={})
+        nominal.update({"finished": False, "message": "not finished: the run was interrupted"})
+        nom = {}
+    else:
+        nominal = _record(nom, family="nominal", label="nominal", perturb=0.0, overrides={})
+    members = [_record(r, **meta) for meta, r in done]
 
     # departures from the nominal event sequence
     if nom.get("event_time") is not None:
         ev_count = max(len(nom["event_time"]), 1)
         tol = departure_tol if departure_tol is not None else 0.01 * nom["t_final"] * n / ev_count
-        for r, rec in zip(results, members, strict=True):
+        for (_, r), rec in zip(done, members, strict=True):
             if r.get("event_time") is None:
                 continue
             t_end = min(nom["t_final"], r["t_final"])
@@ -599,11 +840,14 @@ def run_sensitivity(
             rec["departure"] = {"time": dep, "censored": cens}
     else:
         tol = departure_tol
-        notes.append("nominal run failed: no departures / predictability horizon")
+        notes.append(
+            f"nominal run {'failed' if nominal.get('finished', True) else 'did not finish'}: "
+            "no departures / predictability horizon"
+        )
 
     distributions: dict[str, Any] = {}
     nom_metrics = nominal.get("metrics") or {}
-    for fam in dict.fromkeys(m["family"] for m in members if m["family"] != "horizon"):
+    for fam in dict.fromkeys(meta["family"] for meta, _ in specs if meta["family"] != "horizon"):
         group = [m for m in members if m["family"] == fam]
         distributions[fam] = {
             k: _stats([(m.get("metrics") or {}).get(k) for m in group], nom_metrics.get(k)) for k in METRICS
@@ -636,30 +880,16 @@ def run_sensitivity(
         cond = nominal.get("conditioning") or {}
         if cond.get("first_ill_posed_time") is not None:
             pred["first_ill_posed_time"] = cond["first_ill_posed_time"]
-    settings = {
-        "perturb": perturb,
-        "samples": samples,
-        "seed": seed,
-        "horizons_perturb": sizes,
-        "horizon_samples": horizon_samples,
-        "departure_tol": tol,
-        "metrics": mode,
-        "metrics_Ts": metrics_Ts,
-        "variants": variants,
-        "horizon": sc.horizon,
-        "overrides": {k: v for k, v in base.items() if k != "x0"},
-        "x0": x0.tolist(),
-    }
     return SensitivityResult(
         scenario=sc.name,
         engine=engine,
-        settings=settings,
+        settings={**settings, "departure_tol": tol},
         nominal=nominal,
         members=members,
         distributions=distributions,
         predictability=pred,
         notes=notes,
-        wall_time=time.perf_counter() - t_start,
+        termination=termination,
     )
 
 
@@ -684,35 +914,74 @@ def _record(r: dict[str, Any], *, family: str, label: str, perturb: float, overr
     return rec
 
 
-def _report(rec: dict[str, Any]) -> None:
+def _report(rec: dict[str, Any]) -> bool:
+    """One progress line on stderr; ``False`` when stderr is closed (:func:`_write`)."""
     m = rec.get("metrics") or {}
-    what = rec.get("error") or rec.get("termination")
+    what = rec.get("error") or rec.get("termination") or "-"
     rmse = m.get("rmse")
-    sys.stderr.write(
+    return _write(
+        "stderr",
         f"  {rec['label']:<22} {what:<16} events {rec.get('events')}  "
-        f"rmse {'-' if rmse is None else format(rmse, '.4f')}  ({rec.get('wall_time', 0):.1f} s)\n"
+        f"rmse {'-' if rmse is None else format(rmse, '.4f')}  ({rec.get('wall_time') or 0:.1f} s)\n",
     )
 
 
+class _Progress:
+    """Progress lines (:func:`_report`) until stderr closes: a closed progress stream
+    (``2>&1 | head``) ends the lines, never the run."""
+
+    def __init__(self, on: bool) -> None:
+        self.on = bool(on)
+
+    def __call__(self, rec: dict[str, Any]) -> None:
+        if self.on:
+            self.on = _report(rec) is not False
+
+
 def _execute(
-    tasks: list[dict], workers: int | None, notes: list[str], progress: bool, metas: list[dict]
-) -> list[dict]:
-    """Run the member tasks serially or in a process pool; failures become records."""
+    tasks: list[dict],
+    workers: int | None,
+    notes: list[str],
+    report: _Progress,
+    metas: list[dict],
+    results: list[dict | None],
+) -> None:
+    """Run the member tasks serially or in a process pool into ``results`` (in place, as
+    each finishes: an interruption keeps the finished ones); failures become records.
+
+    On an interruption (:class:`KeyboardInterrupt`, re-raised) the pool is stopped at
+    once (:meth:`OwnPool.stop`) after the members that finished but were not yet
+    collected have been kept.
+    """
     if not tasks:
-        return []
-    results: list[dict | None] = [None] * len(tasks)
+        return
     if workers is not None and workers > 1:
         try:
-            # an interruption stops the pool at once (OwnPool.stop), not after every member
-            with OwnPool(min(workers, len(tasks))) as pool:
-                futures = [pool.submit(_run_member, t) for t in tasks]
-                for k, fut in enumerate(futures):
+            pool = OwnPool(min(workers, len(tasks)))
+            futures: dict[cf.Future, int] = {}
+            try:
+                for k, t in enumerate(tasks):
+                    futures[pool.submit(_run_member, t)] = k
+                for fut in cf.as_completed(futures):
+                    k = futures[fut]
                     try:
                         results[k] = fut.result()
                     except Exception as exc:  # a broken pool, an unpicklable scenario ...
                         results[k] = {"error": f"{type(exc).__name__}: {exc}", "termination": None}
-                    if progress:
-                        _report(_record(results[k], **_meta_kw(metas[k])))
+                    report(_record(results[k], **_meta_kw(metas[k])))
+            except BaseException:
+                with _last_words():  # keep what finished, then stop the workers now
+                    for fut, k in futures.items():
+                        if (
+                            results[k] is None
+                            and fut.done()
+                            and not fut.cancelled()
+                            and fut.exception() is None
+                        ):
+                            results[k] = fut.result()
+                    pool.stop()
+                raise
+            pool.close()
         except Exception as exc:
             notes.append(f"process pool failed ({type(exc).__name__}: {exc}); remaining members run serially")
     for k, t in enumerate(tasks):
@@ -720,9 +989,7 @@ def _execute(
             str(results[k].get("error", "")).startswith(("BrokenProcessPool", "PicklingError"))
         ):
             results[k] = _run_member(t)
-            if progress:
-                _report(_record(results[k], **_meta_kw(metas[k])))
-    return [r if r is not None else {"error": "not run"} for r in results]
+            report(_record(results[k], **_meta_kw(metas[k])))
 
 
 def _meta_kw(meta: dict) -> dict:
@@ -807,6 +1074,28 @@ def plot_predictability(result: SensitivityResult, path: str | Path) -> Path:
 
 
 # --------------------------------------------------------------------------- CLI
+#: Exit codes of ``hybrid-oc sensitivity`` (:func:`main_sensitivity`), for ``--help``.
+EPILOG = """\
+exit codes:
+  0    complete: the nominal run and every member reached the horizon (a figure that
+       could not be drawn is named in the notes of sensitivity.json)
+  1    internal error (a bug): sensitivity.json holds the error and its traceback (when
+       it can be written)
+  2    bad input: usage, an option, an unknown scenario or unreadable file, an unusable
+       --out (nothing is run, the previous outputs are left as they were)
+  3    complete, but some run failed or ended before the horizon (its member in
+       sensitivity.json says why)
+  130  interrupted by Ctrl-C (SIGINT); 143: by SIGTERM. The ensemble (and its process
+       pool) stops at once; sensitivity.json keeps every member that finished, with
+       the distributions and the predictability horizon over them, and
+       "termination": {"cause": "interrupted", "signal", "partial", "members_done",
+       "members_total", ...}; no figures (the previous run's are removed)
+
+a closed stderr or stdout (e.g. `2>&1 | head`) ends the progress lines, not the run:
+the exit code is still one of the above.
+"""
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``sensitivity`` on an ``argparse`` subparsers object; returns the parser."""
     p = subparsers.add_parser(
@@ -814,6 +1103,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="metric distributions over perturbed x0 and the predictability horizon",
         description="Metric distributions over perturbed x0 (and Ts for the sampled engine) and "
         "the predictability horizon; writes DIR/sensitivity.json and figures.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scenario", help="scenario name (see `hybrid-oc list`) or TOML file")
     p.add_argument("--perturb", type=float, default=1e-6, help="size of the x0 perturbations (default 1e-6)")
@@ -838,15 +1129,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 _OUTPUTS = ("sensitivity.json", "sensitivity_metrics.png", "predictability.png")
 
 
+def _drop_figures(out: Path) -> None:
+    """The last run's figures must not stand beside a result they do not show."""
+    for name in _OUTPUTS[1:]:
+        with contextlib.suppress(OSError):
+            (out / name).unlink(missing_ok=True)
+
+
 def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> int:
-    """Run the ``sensitivity`` subcommand; returns the exit code.
+    """Run the ``sensitivity`` subcommand; returns the exit code (:data:`EPILOG`).
 
     0: every run reached the horizon; 3: some run failed or ended early (recorded in
     ``sensitivity.json``); 2: bad input (raised as :class:`ConfigError` when called with
     a namespace, printed on stderr when called with ``argv``); 1: an unexpected error
-    and 130 (Ctrl-C) or 143 (SIGTERM): interrupted (both still write a
-    ``sensitivity.json`` saying so, and remove the previous run's figures). Bad input
-    leaves the previous outputs as they were.
+    (``sensitivity.json`` holds it); 130 (Ctrl-C) or 143 (SIGTERM): interrupted, the
+    members that finished are in ``sensitivity.json`` with ``termination`` saying so (and
+    the previous run's figures are removed). Bad input leaves the previous outputs as
+    they were. A closed stdout or stderr changes none of this.
     """
     if args is None or not isinstance(args, argparse.Namespace):
         parser = argparse.ArgumentParser(prog="hybrid-oc")
@@ -859,7 +1158,7 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
         try:
             return main_sensitivity(ns)
         except HybridOCError as exc:
-            print(f"hybrid-oc: error: {exc}", file=sys.stderr)
+            _write("stderr", f"hybrid-oc: error: {exc}\n")
             return 2
     from hybrid_oc.scenarios import resolve
     from hybrid_oc.sweep import writable_dir
@@ -868,8 +1167,8 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
     # checked before the ensemble runs: an unusable --out fails at once (exit code 2)
     out: Path = writable_dir(Path(args.out), name="--out", files=_OUTPUTS)
     overrides = {"horizon": args.horizon} if getattr(args, "horizon", None) is not None else {}
-    try:
-        with terminate_as_interrupt():
+    with _signals_once():
+        try:
             result = run_sensitivity(
                 args.scenario,
                 perturb=args.perturb,
@@ -882,26 +1181,74 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
                 progress=not getattr(args, "quiet", False),
                 **overrides,
             )
-    except HybridOCError:
-        raise
-    except (Exception, KeyboardInterrupt) as exc:  # still leaves a sensitivity.json
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        out.mkdir(parents=True, exist_ok=True)
-        for name in _OUTPUTS[1:]:  # the last run's figures must not stand beside this failure
-            (out / name).unlink(missing_ok=True)
-        doc = {
-            "schema": SCHEMA,
-            "scenario": str(args.scenario),
-            "error": "interrupted" if interrupted else f"{type(exc).__name__}: {exc}",
-            "traceback": None if interrupted else traceback.format_exc(limit=8),
-        }
-        (out / "sensitivity.json").write_text(json.dumps(doc, indent=1))
-        print(f"hybrid-oc sensitivity: {doc['error']} (wrote {out / 'sensitivity.json'})", file=sys.stderr)
-        return interrupt_exit_code(exc) if interrupted else 1
-    path = result.save(out)
-    print(result.summary())
-    print(f"wrote {path}, {out / 'sensitivity_metrics.png'}, {out / 'predictability.png'}")
-    return 3 if result.failed else 0
+        except ConfigError:
+            raise
+        except SensitivityInterrupted as exc:  # the finished members are kept
+            with _last_words():
+                return _interrupted(out, exc.result, exc)
+        except (Exception, KeyboardInterrupt) as exc:  # still leaves a sensitivity.json
+            with _last_words():
+                return _failed(out, args, exc)
+        try:
+            path = result.save(out)
+        except KeyboardInterrupt as exc:  # while drawing the figures: every member is in
+            with _last_words():
+                result.termination.update(
+                    cause="interrupted", signal=_signal_name(exc), stage="figures",
+                    message=f"Interrupted by {_signal_name(exc)} while drawing the figures: every member "
+                    "had finished; figures not drawn.",
+                )  # fmt: skip
+                result.notes.append(result.termination["message"])
+                return _interrupted(out, result, exc)
+        code = 3 if result.failed else 0
+        _write("stdout", result.summary() + "\n")
+        _write("stdout", f"wrote {path}, {out / 'sensitivity_metrics.png'}, {out / 'predictability.png'}\n")
+        return code
+
+
+def _interrupted(out: Path, result: SensitivityResult, exc: BaseException) -> int:
+    """Write the partial (or complete, figures missing) result; 130 or 143."""
+    _drop_figures(out)
+    result.notes.append("figures not drawn: the run was interrupted (the JSON holds every finished member)")
+    path = result.save(out, figures=False)
+    t = result.termination
+    _write("stdout", result.summary() + "\n")
+    _write(
+        "stderr",
+        f"hybrid-oc sensitivity: interrupted by {t.get('signal')}: {t.get('members_done')} of "
+        f"{t.get('members_total')} members finished (wrote {path})\n",
+    )
+    return interrupt_exit_code(exc)
+
+
+def _failed(out: Path, args: argparse.Namespace, exc: BaseException) -> int:
+    """An interruption before the ensemble started, or an unexpected error: a short
+    ``sensitivity.json`` saying so; 130 / 143 or 1."""
+    interrupted = isinstance(exc, KeyboardInterrupt)
+    out.mkdir(parents=True, exist_ok=True)
+    _drop_figures(out)
+    doc = {
+        "schema": SCHEMA,
+        "scenario": str(args.scenario),
+        "error": "interrupted" if interrupted else f"{type(exc).__name__}: {exc}",
+        "traceback": None if interrupted else traceback.format_exc(limit=8),
+        "termination": {
+            "cause": "interrupted" if interrupted else "error",
+            "signal": _signal_name(exc) if interrupted else None,
+            "partial": True,
+            "members_done": 0,
+            "members_total": None,
+            "message": "interrupted before the ensemble started"
+            if interrupted
+            else f"{type(exc).__name__}: {exc}",
+        },
+    }
+    path = out / "sensitivity.json"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
+    _write("stderr", f"hybrid-oc sensitivity: {doc['error']} (wrote {path})\n")
+    return interrupt_exit_code(exc) if interrupted else 1
 
 
 if __name__ == "__main__":  # pragma: no cover
