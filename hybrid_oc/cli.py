@@ -301,8 +301,8 @@ def _build_parser() -> argparse.ArgumentParser:
         help="Dask scheduler address, e.g. tcp://host:8786 (needs hybrid-oc[dask]; default: local processes)",
     )
     _opt(sw,
-        "--scheduler-timeout", dest="scheduler_timeout", type=_positive, default=10.0,
-        help="seconds to wait for the Dask scheduler",
+        "--scheduler-timeout", dest="scheduler_timeout", type=_positive,
+        help="seconds to wait for the Dask scheduler, with --scheduler only (default: 10)",
     )  # fmt: skip
     _opt(sw, "--workers", type=_count(1), help="local process-pool size, >= 1 (default: all cores)")
     _opt(sw, "--save-arcs", dest="save_arcs", action="store_true", help="also write each run's arc.npz (into <csv stem>_arcs/; rows done before without their "
@@ -1073,11 +1073,15 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from hybrid_oc.sweep import main_sweep
 
+    if args.scheduler is None and args.scheduler_timeout is not None:
+        raise ConfigError("--scheduler-timeout applies only with --scheduler (a Dask cluster).")
+    if args.scheduler is not None and args.workers is not None:
+        raise ConfigError("--workers sizes the local process pool: with --scheduler the cluster has its own workers.")
     return main_sweep(
         args.spec,
         args.out,
         scheduler=args.scheduler,
-        scheduler_timeout=args.scheduler_timeout,
+        scheduler_timeout=10.0 if args.scheduler_timeout is None else args.scheduler_timeout,
         workers=args.workers,
         save_arcs=args.save_arcs,
         quiet=args.quiet,

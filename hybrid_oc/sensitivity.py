@@ -1114,7 +1114,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the perturbations (default 0)")
     p.add_argument("--horizon", type=float, help="end time T [s]")
-    p.add_argument("--horizon-samples", dest="horizon_samples", type=int, default=3,
+    p.add_argument("--horizon-samples", dest="horizon_samples", type=int,
                    help="perturbed arcs per size for the predictability horizon (default 3)")  # fmt: skip
     p.add_argument(
         "--no-horizons", dest="no_horizons", action="store_true", help="skip the predictability horizon"
@@ -1163,6 +1163,10 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
     from hybrid_oc.scenarios import resolve
     from hybrid_oc.sweep import writable_dir
 
+    if getattr(args, "no_horizons", False) and getattr(args, "horizon_samples", None) is not None:
+        _write("stderr", "hybrid-oc: error: --horizon-samples applies to the predictability horizon, "
+                         "which --no-horizons skips.\n")  # fmt: skip
+        return 2
     resolve(args.scenario)  # an unknown scenario is refused before --out is created
     # checked before the ensemble runs: an unusable --out fails at once (exit code 2)
     out: Path = writable_dir(Path(args.out), name="--out", files=_OUTPUTS)
@@ -1176,7 +1180,7 @@ def main_sensitivity(args: argparse.Namespace | Sequence[str] | None = None) -> 
                 engine=args.engine,
                 seed=args.seed,
                 horizons_perturb=() if getattr(args, "no_horizons", False) else DEFAULT_HORIZONS_PERTURB,
-                horizon_samples=getattr(args, "horizon_samples", 3),
+                horizon_samples=3 if getattr(args, "horizon_samples", None) is None else args.horizon_samples,
                 workers=getattr(args, "workers", None),
                 progress=not getattr(args, "quiet", False),
                 **overrides,

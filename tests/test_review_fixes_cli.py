@@ -497,3 +497,33 @@ def test_verify_leaves_no_figure_of_an_earlier_run(tmp_path, capsys):
     rc, _, err = _run(["verify", "ex1-setc-a1", "--horizon", "1", "--out", str(out)], capsys)
     assert rc == 0, err
     assert all(p.read_bytes() != b"old" for p in out.iterdir())
+
+
+def test_a_long_horizon_is_checked_with_the_Ts_given_beside_it(tmp_path, capsys):
+    # 2e5 s at the default 1 ms would be 2e8 samples (refused); at --Ts 1 it is 2e5
+    rc, _, err = _run(["run", "example1", "--engine", "sampled", "--horizon", "200000", "--Ts", "1", "--max-events",
+                       "50", "--no-plot", "--out", str(tmp_path / "o")], capsys)  # fmt: skip
+    assert rc == 3, err
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert doc["options"]["Ts"] == 1.0 and doc["termination"]["cause"] == "event_budget_exhausted"
+    rc, _, err = _run(["run", "example1", "--engine", "sampled", "--horizon", "200000", "--out", str(tmp_path / "p")],
+                      capsys)  # fmt: skip
+    assert rc == 2 and "(0.001)" in err and not (tmp_path / "p").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["sweep", "SPEC", "--scheduler-timeout", "5"], "--scheduler-timeout applies only with --scheduler"),
+        (["sweep", "SPEC", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers sizes the local"),
+        (["sensitivity", "ex1-setc-a1", "--no-horizons", "--horizon-samples", "5"], "which --no-horizons skips"),
+    ],
+    ids=["timeout-without-scheduler", "workers-with-scheduler", "horizon-samples-without-horizons"],
+)
+def test_options_that_cannot_act_together_are_refused(tmp_path, capsys, argv, words):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nbase = "ex1-setc-a1"\nengine = "exact"\nhorizon = 1.0\n[grid]\na = [1.0, 2.0]\n')
+    argv = [str(spec) if a == "SPEC" else a for a in argv]
+    rc, _, err = _run([*argv, "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and words in err
+    assert not (tmp_path / "o").exists()

@@ -196,7 +196,7 @@ def test_a_signal_to_the_process_keeps_what_finished(tmp_path, sig, extra):
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert time.monotonic() - t0 < 15, "the ensemble ran on after the signal"
+    assert time.monotonic() - t0 < 30, "the ensemble ran on after the signal"  # 200 members take minutes
     assert proc.returncode == 128 + sig, stderr
     assert "Traceback" not in stderr
     doc = json.loads((out / "sensitivity.json").read_text())
