@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -145,3 +146,14 @@ def test_cli_forwards_Ts_when_the_file_selects_the_sampled_engine(tmp_path):
     assert main(["run", str(p), "--Ts", "0.002", "--out", str(tmp_path / "o")]) == 0
     doc = json.loads((tmp_path / "o" / "result.json").read_text())
     assert doc["options"]["Ts"] == 0.002 and doc["metrics"]["Ts"] == 0.002
+
+
+def test_a_minimal_scenario_file_takes_the_defaults_the_readme_lists(tmp_path):
+    path = tmp_path / "minimal.toml"
+    path.write_text('x0 = [0.5, -0.3, 0.8, -0.9]\n[network]\nedges = [[0, 1], [1, 2], [2, 3]]\nleaders = [0]\n')
+    sc = hoc.load_scenario(path)
+    assert (sc.name, sc.delta, sc.horizon, sc.engine, sc.trigger) == ("minimal", 0.05, 40.0, "continuous", None)
+    assert sc.command == hoc.FilteredSquareWave(period=20.0, tau=0.25, amplitude=1.0)
+    assert sc.coupling == hoc.OrchestratedCoupling() and (sc.coupling.a_min, sc.coupling.a_max) == (0.2, 3.0)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "`delta = 0.05`, `horizon = 40.0`" in readme and "`a_min = 0.2`, `a_max = 3`" in readme
