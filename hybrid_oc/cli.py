@@ -805,6 +805,8 @@ def _run_into(sc: Any, watch: float | None, args: argparse.Namespace) -> int:
             )
             doc["exit_code"] = code
             _write_json(out / "result.json", doc)
+            # an arc file cut short by the abort (os._exit skips the writer's own clean-up)
+            _clear_outputs(out, ("arc.npz.tmp", "figure.png.tmp"))
             print(f"hybrid-oc run: interrupted; wrote {out / 'result.json'}", file=sys.stderr)
             return code
 

@@ -90,3 +90,26 @@ def test_a_failing_verification_writes_its_cause(tmp_path, monkeypatch, capsys):
     doc = json.loads((out / "verify.json").read_text())
     assert doc["termination"] == {"cause": "error", "message": "the verification failed: RuntimeError: boom"}
     assert doc["exit_code"] == EXIT_INTERNAL and "boom" in capsys.readouterr().err
+
+
+def test_a_signal_during_the_arc_save_leaves_no_partial_file(tmp_path):
+    """The abort of a signal while the outputs are written ends the process at once
+    (os._exit); the half-written arc.npz.tmp goes with it."""
+    out = tmp_path / "o"
+    code = f"""
+import os, signal, sys, time
+import hybrid_oc.result as R
+def save(self, path):
+    with open(str(path) + ".tmp", "wb") as f:
+        f.write(b"partial")
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(10)
+R.HybridArc.save = save
+from hybrid_oc.cli import main
+sys.exit(main(["run", "ex1-setc-a1", "--engine", "exact", "--horizon", "2", "--no-plot", "--quiet", "--out", {str(out)!r}]))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 143, proc.stderr
+    assert not (out / "arc.npz.tmp").exists() and not (out / "arc.npz").exists()
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["exit_code"] == 143 and any("interrupted (SIGTERM) while the outputs were written" in n for n in doc["notes"])
