@@ -2,6 +2,7 @@
 order they were recorded, whatever the chunks they came in."""
 
 import numpy as np
+import pytest
 
 from hybrid_oc.closedform.history import AnchorLog
 
@@ -77,3 +78,29 @@ def test_a_failed_sort_keeps_every_record():
     else:  # pragma: no cover
         raise AssertionError("a row of the wrong width was accepted")
     assert len(log) == 3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_lookup_at_sorted_times_is_the_per_item_search(seed):
+    """AnchorLog.lookup at sorted times (one compiled forward scan per item) against a
+    binary search per item, with records at equal times and queries on record times."""
+    from hybrid_oc.closedform.history import AnchorLog
+
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(2, 40))
+    log = AnchorLog(count, 2)
+    log.record(np.arange(count), 0.0, np.zeros((count, 2)))  # every item has a record at 0
+    t_rec = np.sort(np.round(rng.uniform(0, 5, 300), 1))  # in time order; rounded: many equal times
+    for tr in t_rec:
+        items = rng.choice(count, int(rng.integers(1, 4)), replace=False)
+        log.record(items, tr, rng.standard_normal((items.size, 2)))
+    q = np.sort(np.concatenate([rng.uniform(-1, 6, 200), t_rec[::7]]))
+    items = rng.permutation(count)[: max(2, count // 2)]
+    got = log.lookup(q, items)
+    _, time, _, off = log.arrays()
+    for j, i in enumerate(items):
+        k = np.searchsorted(time[off[i] : off[i + 1]], q, side="right") - 1
+        np.testing.assert_array_equal(got[:, j], off[i] + np.maximum(k, 0))
+    # unsorted times take the per-item search, with the same answer per time
+    perm = rng.permutation(q.size)
+    np.testing.assert_array_equal(log.lookup(q[perm], items), got[perm])

@@ -99,6 +99,12 @@ class AnchorLog:
         _, time, _, offsets = self.arrays()
         items = np.arange(self.count) if items is None else np.asarray(items, dtype=np.int64)
         out = np.empty((t.size, items.size), dtype=np.int64)
+        t = np.asarray(t, dtype=float)
+        if items.size > 1 and bool(np.all(t[1:] >= t[:-1])):
+            from hybrid_oc.closedform.log_kernels import lookup_sorted  # numba: imported on use
+
+            lookup_sorted(time, offsets, np.ascontiguousarray(items), np.ascontiguousarray(t), out)
+            return out
         for q, i in enumerate(items.tolist()):
             lo, hi = offsets[i], offsets[i + 1]
             k = np.searchsorted(time[lo:hi], t, side="right") - 1

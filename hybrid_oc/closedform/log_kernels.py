@@ -25,7 +25,31 @@ from numba import njit
 
 from hybrid_oc.expoly import Basis
 
-__all__ = ["log_square_peak", "rate_groups"]
+__all__ = ["log_square_peak", "lookup_sorted", "rate_groups"]
+
+
+@njit(cache=True)
+def lookup_sorted(time, offsets, items, t, out):  # pragma: no cover - compiled
+    """``out[k, j]``: the record of item ``items[j]`` in force at the sorted time ``t[k]``
+    (the last one anchored at or before it; the item's first record before its first
+    anchor): per item and time a binary search from the previous time's record,
+    ``O(len(t) len(items) log records)``. ``time`` and ``offsets`` are an
+    :class:`~hybrid_oc.closedform.history.AnchorLog`'s sorted arrays."""
+    for j in range(items.size):
+        i = items[j]
+        lo, hi = offsets[i], offsets[i + 1]
+        r = lo
+        for k in range(t.size):
+            # the last record in [r, hi) anchored at or before t[k] (right side of equal times)
+            a, b = r + 1, hi
+            while a < b:
+                mid = (a + b) >> 1
+                if time[mid] <= t[k]:
+                    a = mid + 1
+                else:
+                    b = mid
+            r = a - 1
+            out[k, j] = r
 
 
 def rate_groups(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
