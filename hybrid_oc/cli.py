@@ -334,20 +334,10 @@ def _exit_code_of(exc: BaseException | int | None) -> int:
     return 128 + signum if isinstance(signum, int) else EXIT_INTERRUPTED
 
 
-def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
-    """The interrupt behind ``exc``: a signal handled while compiled (numba) code returns
-    reaches Python as ``SystemError(... returned a result with an exception set)`` whose
-    cause is the handler's exception."""
-    seen = 0
-    while exc is not None and seen < 8:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        exc, seen = exc.__cause__ or exc.__context__, seen + 1
-    return None
-
-
 def _raise_if_interrupt(exc: BaseException) -> None:
-    intr = _interrupt_in(exc)
+    from hybrid_oc.pools import interrupt_in
+
+    intr = interrupt_in(exc)
     if intr is not None:
         raise intr from None
 
@@ -624,7 +614,9 @@ def _simulate(sc: Any, args: argparse.Namespace, out: Path, watch: float | None,
             raise
         return None, time.perf_counter() - t0, ("bad_input", str(exc), EXIT_BAD_INPUT)
     except Exception as exc:  # an engine bug: still a result.json that says so
-        intr = _interrupt_in(exc)
+        from hybrid_oc.pools import interrupt_in
+
+        intr = interrupt_in(exc)
         if intr is not None:  # a second signal while compiled code ran
             final = "interrupted"
             msg = f"Interrupted at t = {prog.t!r} ({prog.events} events), aborted at once: no arc."

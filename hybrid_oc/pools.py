@@ -24,7 +24,7 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["OwnPool", "Terminated", "interrupt_exit_code", "max_local_workers", "terminate_as_interrupt"]
+__all__ = ["OwnPool", "Terminated", "interrupt_exit_code", "interrupt_in", "max_local_workers", "terminate_as_interrupt"]
 
 
 def max_local_workers() -> int:
@@ -43,6 +43,18 @@ class Terminated(KeyboardInterrupt):
 def interrupt_exit_code(exc: BaseException) -> int:
     """130 for Ctrl-C, 143 for SIGTERM."""
     return 128 + (exc.signum if isinstance(exc, Terminated) else int(signal.SIGINT))
+
+
+def interrupt_in(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The interrupt behind ``exc``: a signal handled while compiled (numba) code returns
+    reaches Python as ``SystemError(... returned a result with an exception set)`` whose
+    cause or context is the handler's exception."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
 
 
 def _raise_terminated(signum: int, frame: Any) -> None:

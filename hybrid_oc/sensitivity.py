@@ -75,7 +75,7 @@ from typing import Any
 import numpy as np
 
 from hybrid_oc.errors import ConfigError, HybridOCError, real_number
-from hybrid_oc.pools import OwnPool, Terminated, interrupt_exit_code, max_local_workers
+from hybrid_oc.pools import OwnPool, Terminated, interrupt_exit_code, interrupt_in, max_local_workers
 
 __all__ = [
     "DEFAULT_HORIZONS_PERTURB",
@@ -129,17 +129,6 @@ class _SensitivityTerminated(SensitivityInterrupted, Terminated):
 
 def _signal_name(exc: BaseException) -> str:
     return "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
-
-
-def _interrupt_in(exc: BaseException | None) -> KeyboardInterrupt | None:
-    """The interrupt behind ``exc`` (a signal handled while compiled code returns reaches
-    Python as ``SystemError`` whose cause or context is the handler's exception)."""
-    seen = 0
-    while exc is not None and seen < 8:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        exc, seen = exc.__cause__ or exc.__context__, seen + 1
-    return None
 
 
 #: Set while an interrupted ensemble keeps what it has (harvests, stops its pool,
@@ -268,7 +257,7 @@ def _run_member(task: dict[str, Any]) -> dict[str, Any]:
 
             out["conditioning"] = assess(arc).to_dict()
     except Exception as exc:  # recorded, not raised: every run ends with sensitivity.json
-        intr = _interrupt_in(exc)
+        intr = interrupt_in(exc)
         if intr is not None:  # a signal that reached Python inside compiled code
             raise intr from None
         out["error"] = f"{type(exc).__name__}: {exc}"
@@ -505,7 +494,7 @@ class SensitivityResult:
                 plot_metrics(self, out / "sensitivity_metrics.png")
                 plot_predictability(self, out / "predictability.png")
             except Exception as exc:  # a figure must not cost the JSON
-                intr = _interrupt_in(exc)
+                intr = interrupt_in(exc)
                 if intr is not None:  # an interruption, not a failed figure
                     raise intr from None
                 self.notes.append(f"figures failed: {type(exc).__name__}: {exc}")
