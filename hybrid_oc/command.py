@@ -311,13 +311,21 @@ class FilteredSquareWave(Command):
                 table = grown
             r = self.half / self.tau
             e = math.exp(-r)
+            amp = float(self.amplitude)
+            t0, t1, t2 = (float(v) for v in table[filled - 1])
             for kk in range(filled - 1, kmax):
-                s = self.amplitude if kk % 2 == 0 else -self.amplitude  # level(kk)
-                z = table[kk] - s
-                z1 = z[0] * e
-                z2 = (z[1] + z[0] * r) * e
-                z3 = (z[2] + z[1] * r + z[0] * r * r / 2) * e
-                table[kk + 1] = np.array([z1, z2, z3]) + s
+                s = amp if kk % 2 == 0 else -amp  # level(kk)
+                z0, z1, z2 = t0 - s, t1 - s, t2 - s
+                t0 = z0 * e + s
+                t1 = (z1 + z0 * r) * e + s
+                t2 = (z2 + z1 * r + z0 * r * r / 2) * e + s
+                table[kk + 1] = (t0, t1, t2)
+                if kk >= 2 and (t0, t1, t2) == tuple(table[kk - 1]):
+                    # the states repeat with the levels' period 2 from here on, bit for
+                    # bit (the recursion is deterministic): fill the rest by that period
+                    rest = np.arange(kk + 2, kmax + 1)
+                    table[rest] = table[kk + (rest - kk) % 2]
+                    break
             self._table[:] = [table, kmax + 1]
         return table[k]
 

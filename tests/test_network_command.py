@@ -181,3 +181,29 @@ def test_exact_engine_follows_a_command_switch_whose_quotient_rounds_down():
         assert np.array_equal(arc.events.node, ref.events.node)
         assert np.max(np.abs(arc.events.time - ref.events.time)) < 1e-8
         np.testing.assert_allclose(arc.x(np.array([T])), ref.x(np.array([T])), atol=1e-8)
+
+
+@pytest.mark.parametrize(
+    "kw", [{}, {"period": 2.0, "tau": 0.2}, {"period": 1.0, "tau": 3.0}, {"period": 0.01, "tau": 5.0, "amplitude": 2.5}]
+)
+def test_square_wave_filter_states_are_the_recursion_bit_for_bit(kw):
+    """The table of filter states at the half-period starts (filled by period once the
+    states repeat) equals the plain recursion from rest at +amplitude, bit for bit, also
+    when it is extended in pieces."""
+    import math
+
+    cmd = hoc.FilteredSquareWave(**kw)
+    K = 3000
+    r = cmd.half / cmd.tau
+    e = math.exp(-r)
+    ref = np.empty((K + 1, 3))
+    ref[0] = cmd.amplitude
+    for k in range(K):
+        s = cmd.amplitude if k % 2 == 0 else -cmd.amplitude
+        z = ref[k] - s
+        ref[k + 1] = np.array([z[0] * e, (z[1] + z[0] * r) * e, (z[2] + z[1] * r + z[0] * r * r / 2) * e]) + s
+    np.testing.assert_array_equal(cmd._states_at(np.arange(K + 1)), ref)
+    pieces = hoc.FilteredSquareWave(**kw)
+    for upto in (3, 40, 41, 700, K):
+        pieces._states_at(np.arange(upto + 1))
+    np.testing.assert_array_equal(pieces._states_at(np.arange(K + 1)), ref)
