@@ -305,15 +305,18 @@ class StepTrajectory(_Stateless):
             )
             _shape("traj_coef", coef, expect, why)
         tf = _t_final(meta)
-        t0 = _times("traj_t0", t0, tf)
-        t1 = _times("traj_t1", t1, tf)
+        # the steps cover [0, t_final]; files of runs stopped inside a flow segment by older
+        # versions hold steps past t_final (up to the horizon): they load as they were
+        t_max = max(tf, float(meta.get("horizon", tf)))
+        t0 = _times("traj_t0", t0, t_max)
+        t1 = _times("traj_t1", t1, t_max)
         h = np.asarray(h, dtype=float)
         if S:
             if t0[0] != 0.0:
                 raise ConfigError(f"traj_t0 must start at 0 (got traj_t0[0] = {float(t0[0])!r})")
-            if abs(t1[-1] - tf) > _slack(tf):
+            if t1[-1] < tf - _slack(tf):
                 raise ConfigError(
-                    f"traj_t1 must end at t_final = {tf!r} (got traj_t1[-1] = {float(t1[-1])!r})"
+                    f"traj_t1 must reach t_final = {tf!r} (got traj_t1[-1] = {float(t1[-1])!r})"
                 )
             bad = np.flatnonzero(~(t1 > t0))
             if bad.size:
@@ -466,8 +469,9 @@ class ClosedWeightTrajectory(_Stateless):
             raise ConfigError(
                 f"traj_anchor_t must start where the steps do, at {steps.t_start!r} (got {first!r})"
             )
-        if ta.size and ta[-1] > tf + _slack(tf):
-            raise ConfigError(f"traj_anchor_t runs past t_final = {tf!r} (got {float(ta[-1])!r})")
+        t_max = max(tf, float(meta.get("horizon", tf)))
+        if ta.size and ta[-1] > t_max + _slack(t_max):
+            raise ConfigError(f"traj_anchor_t runs past the horizon {t_max!r} (got {float(ta[-1])!r})")
         self = cls(n, m, basis)
         self.steps = steps
         self._ta = ta.tolist()

@@ -213,7 +213,7 @@ TAMPERED = [
     ("closed_weights", "t1-nan", _nan_at("traj_t1", 3), r"traj_t1 holds a time that is not finite"),
     ("closed_weights", "h-short", _set("traj_h", lambda v: v * 0.5), r"traj_h\[\d+\] = .* step length"),
     ("closed_weights", "steps-end-early", lambda a: [a.__setitem__(k, a[k][:-1]) for k in
-     ("traj_t0", "traj_t1", "traj_h", "traj_y", "traj_coef")], r"traj_t1 must end at t_final"),
+     ("traj_t0", "traj_t1", "traj_h", "traj_y", "traj_coef")], r"traj_t1 must reach t_final"),
     ("closed_weights", "anchor-start", _set("traj_anchor_t", lambda v: np.concatenate([[v[1] / 2], v[1:]])),
      r"traj_anchor_t must start where the steps do, at 0.0"),
     ("closed_weights", "anchor-coef", _set("traj_anchor_coef", lambda v: v[..., :2]), r"traj_anchor_coef"),
@@ -411,3 +411,31 @@ def test_metrics_and_run_specs_take_numpy_scalars():
     assert RunSpec("ex1-setc-a1", {}, Ts=np.float32(0.5)).Ts == 0.5
     with pytest.raises(ConfigError, match="`Ts` must be > 0"):
         arc.metrics(np.bool_(True))
+
+
+def test_a_continuous_run_stopped_inside_a_segment_saves_and_loads(tmp_path):
+    """max_wall inside a flow segment (the check every 256 steps): the arc ends where its
+    stored steps end, its integrals with it, and the file loads."""
+    arc = hoc.simulate("ex1-setc-a1", engine="continuous", max_step=1e-5, max_wall=0.3, horizon=5.0)
+    assert arc.termination.value == "wall_time_exceeded" and 0 < arc.t_final < 5.0
+    steps = arc.trajectory.steps if hasattr(arc.trajectory, "steps") else arc.trajectory
+    assert steps._t1[-1] == arc.t_final
+    back = hoc.HybridArc.load(arc.save(tmp_path / "a.npz"))
+    t = np.linspace(0.0, arc.t_final, 7)
+    np.testing.assert_array_equal(back.x(t), arc.x(t))
+    assert back.t_final == arc.t_final and np.isfinite(arc.metrics().rmse_exact)
+
+
+def test_older_files_with_steps_past_t_final_still_load(tmp_path):
+    arc = hoc.simulate("ex1-setc-a1", engine="continuous", horizon=2.0)
+    path = arc.save(tmp_path / "a.npz")
+    with np.load(path) as z:
+        arrs = dict(z)
+    meta = json.loads(str(arrs["metadata"]))
+    t_stop = float(arrs["ev_time"][-1])  # a stop after the last event, inside the last segment
+    assert t_stop < 2.0 and arrs["traj_t1"][-1] == 2.0
+    meta["t_final"] = t_stop  # as a run stopped inside a segment used to write it
+    arrs["metadata"] = np.asarray(json.dumps(meta))
+    np.savez(tmp_path / "old.npz", **arrs)
+    old = hoc.HybridArc.load(tmp_path / "old.npz")
+    assert old.t_final == t_stop

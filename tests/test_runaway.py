@@ -153,7 +153,7 @@ def test_rare_broadcasts_still_reach_the_progress_callback(compiled):
 def test_max_wall_stops_an_exact_run_of_rare_broadcasts(tmp_path):
     hoc.simulate("ex1-setc-a1", engine="exact", horizon=0.5)  # the kernels loaded
     t0 = time.perf_counter()
-    rc = main(["run", "ex1-setc-a1", "--delta", "1000", "--engine", "exact", "--horizon", "1e7", "--Ts", "1", "--max-wall", "2",
+    rc = main(["run", "ex1-setc-a1", "--delta", "1000", "--engine", "exact", "--horizon", "1e7", "--Ts", "1", "--max-wall", "0.5",
                "--no-plot", "--quiet", "--out", str(tmp_path)])  # fmt: skip
     wall = time.perf_counter() - t0
     doc = json.loads((tmp_path / "result.json").read_text())

@@ -535,11 +535,14 @@ def simulate_continuous(
             first_step=first if first and first > 0 else None,
         )
         stats["restarts"] += 1
+        reached: tuple[float, np.ndarray] | None = None  # the last step taken whole (t, y)
+        mid_step = False  # stopped inside the segment, not at a jump or its end
         while True:
             status = solver.step()
             if solver.status == "failed":
                 cause = TerminationCause.SOLVER_FAILED
                 message = f"The integrator failed at t = {float(solver.t)!r}: {status}. Loosen `rtol`/`atol`."
+                mid_step = True
                 break
             stats["steps"] += 1
             t_old, t_new = solver.t_old, solver.t
@@ -547,10 +550,12 @@ def simulate_continuous(
                 over = wall_exceeded(t_new, start_wall, opts.max_wall)
                 if over is not None:
                     cause, message = over
+                    mid_step = True
                     break
             if not np.all(np.isfinite(solver.y)):
                 cause = TerminationCause.STATE_NOT_FINITE
                 message = f"The state became non-finite at t = {float(t_new)!r}."
+                mid_step = True
                 break
             dense = solver.dense_output()
             if general:
@@ -596,6 +601,7 @@ def simulate_continuous(
                     t, y = t_new, solver.y.copy()
                     anchor = seg.edge_states(t)
                     break
+                reached = (float(t_new), solver.y)  # the solver replaces its y each step
                 continue
             y_star = dense(t_star)
             y_star = np.asarray(y_star, dtype=float)
@@ -638,6 +644,8 @@ def simulate_continuous(
             if stop is not None:
                 cause, message = stop
             break
+        if mid_step and reached is not None:  # the arc ends where its stored steps end
+            t, y = reached[0], reached[1].copy()
         stats["rhs_evaluations"] += solver.nfev
         if cause is TerminationCause.T_REACHED_END:
             stop = report_progress(progress, t, len(events))
