@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -696,8 +697,14 @@ def main_verify(arc: Any, out_dir: str | Path, **options: Any) -> VerifyReport:
     path = out / "verify.json"
     doc = report.to_dict(series=False)
     doc["conditioning"] = cond.to_dict()
-    with path.open("w") as fh:
-        json.dump(doc, fh, indent=1, allow_nan=False, default=_json_safe)
+    tmp = path.with_name(path.name + ".tmp")
+    try:  # written beside and renamed: an interruption leaves no truncated verify.json
+        with tmp.open("w") as fh:
+            json.dump(doc, fh, indent=1, allow_nan=False, default=_json_safe)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     figs = report.plot(out)
     print(f"\nwrote {path} and {len(figs)} figures to {out}")
     return report

@@ -983,6 +983,31 @@ def _verify_stub(out: Path, cause: str, message: str, code: int, notes: list[str
     _write_json(out / "verify.json", doc)
 
 
+def _verify_interrupted(out: Path, exc: BaseException, arc: Any = None) -> int:
+    """verify.json after a signal during the verification: the note says what is missing."""
+    code = _exit_code_of(exc)
+    written = [n for n in _VERIFY_FILES if (out / n).exists()]
+    name = signal.Signals(code - 128).name if code > 128 else "an interrupt"
+    doc = None
+    if "verify.json" in written:  # the checks are complete (written atomically); some figures are missing
+        try:
+            doc = json.loads((out / "verify.json").read_text())
+        except (OSError, ValueError):
+            doc = None
+    if doc is not None:
+        missing = [n for n in _VERIFY_FILES if n not in written]
+        doc.setdefault("notes", []).append(
+            f"interrupted by {name} while the figures were drawn: {', '.join(missing)} not written"
+        )
+        doc["exit_code"] = code
+        _write_json(out / "verify.json", doc)
+    else:
+        _verify_stub(out, "interrupted", f"Interrupted by {name} during the checks.", code,
+                     ["interrupted during the checks: nothing was verified"], arc)  # fmt: skip
+    print(f"hybrid-oc verify: interrupted by {name}; verify.json says what was written", file=sys.stderr)
+    return code
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     src = Path(args.scenario)
     if (src.exists() and _is_arc_file(src)) or src.suffix == ".npz":
@@ -1031,23 +1056,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     except ConfigError:
         raise
     except KeyboardInterrupt as exc:
-        code = _exit_code_of(exc)
-        written = [n for n in _VERIFY_FILES if (out / n).exists()]
-        name = signal.Signals(code - 128).name if code > 128 else "an interrupt"
-        if "verify.json" in written:  # the checks are complete; some figures are missing
-            doc = json.loads((out / "verify.json").read_text())
-            missing = [n for n in _VERIFY_FILES if n not in written]
-            doc.setdefault("notes", []).append(
-                f"interrupted by {name} while the figures were drawn: {', '.join(missing)} not written"
-            )
-            doc["exit_code"] = code
-            _write_json(out / "verify.json", doc)
-        else:
-            _verify_stub(out, "interrupted", f"Interrupted by {name} during the checks.", code,
-                         ["interrupted during the checks: nothing was verified"], arc)  # fmt: skip
-        print(f"hybrid-oc verify: interrupted by {name}; verify.json says what was written", file=sys.stderr)
-        return code
+        return _verify_interrupted(out, exc, arc)
     except Exception as exc:
+        from hybrid_oc.pools import interrupt_in
+
+        intr = interrupt_in(exc)  # a signal handled while compiled code ran
+        if intr is not None:
+            return _verify_interrupted(out, intr, arc)
         _debug_traceback()
         message = f"the verification failed: {type(exc).__name__}: {exc}"
         _verify_stub(out, "error", message, EXIT_INTERNAL, ["nothing was verified"], arc)

@@ -705,6 +705,10 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
             "from there on)"
         )
         kinds["unclassified"] = total - int(cnt.sum())
+        # the pairs left out may hold the first ill-posed one: from their earliest event
+        # on (events are in time order: the lowest index)
+        k_cut = int(idx[cut:].min())
+        flags.append((k_cut, float(t[k_cut]), "near_tie"))
     p = np.repeat(np.arange(cnt.size), cnt)
     q = _ranges(cnt) + p + 1
     a, b = idx[p], idx[q]
@@ -720,10 +724,18 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
     adjacent = e_ab >= 0
     if _law_moves(arc.law):
         # rows of the jump map of a and of b (each node and its neighbours) intersect:
-        # adjacent, or a common neighbour (the pattern of A^2)
-        adj = net.adjacency(np.ones(net.m))
-        two = (adj @ adj).tocsr()
-        shared = np.asarray(two[na, nb]).reshape(-1) > 0 if na.size else np.zeros(0, bool)
+        # adjacent, or a common neighbour: the neighbours of the endpoint of lower degree
+        # looked up among the other's edges, O(pairs x min degree)
+        indptr, dst = np.asarray(net.indptr), np.asarray(net.dst)
+        deg = np.diff(indptr)
+        low = np.where(deg[na] <= deg[nb], na, nb)
+        other = np.where(deg[na] <= deg[nb], nb, na)
+        cnt = deg[low]
+        nbr = dst[np.repeat(indptr[low], cnt) + _ranges(cnt)]
+        hit = _edge_index(net, nbr, np.repeat(other, cnt)) >= 0
+        shared = np.zeros(na.size, bool)
+        if hit.size:
+            shared[np.repeat(np.arange(na.size), cnt)[hit]] = True
         benign = ~adjacent & ~shared
     else:
         benign = ~adjacent
@@ -761,10 +773,6 @@ def _pair_ties(arc, t, node, jump, xb, dt, grazing, safety, kinds, near_list, fl
     if ill.size:
         k0 = ill[0]
         flags.append((int(a[k0]), float(t[a[k0]]), "merged" if merged[k0] else "near_tie"))
-    if cut < L.size:  # the pairs left out may hold the first ill-posed one: from their earliest event on
-        rest = idx[cut:]
-        k_cut = int(rest[np.argmin(t[rest])])
-        flags.append((k_cut, float(t[k_cut]), "near_tie"))
     for k in ill[:max_listed]:
         x, y = int(a[k]), int(b[k])
         near_list.append({

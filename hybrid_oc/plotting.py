@@ -17,6 +17,7 @@ figure says so; an arc with nothing finite to draw raises :class:`SimulationErro
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -257,6 +258,13 @@ def plot_arc(
     ax.set_xlabel("time t [s]")
     ax.set_xlim(0.0, T if T > 0 else 1.0)
     if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        try:  # written beside and renamed: an interruption leaves no truncated figure
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower() or "png")
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+            plt.close(fig)
     return fig

@@ -113,3 +113,21 @@ sys.exit(main(["run", "ex1-setc-a1", "--engine", "exact", "--horizon", "2", "--n
     assert not (out / "arc.npz.tmp").exists() and not (out / "arc.npz").exists()
     doc = json.loads((out / "result.json").read_text())
     assert doc["exit_code"] == 143 and any("interrupted (SIGTERM) while the outputs were written" in n for n in doc["notes"])
+
+
+def test_an_interrupt_wrapped_by_compiled_code_is_an_interrupt(tmp_path, monkeypatch):
+    """A signal handled while numba code runs reaches Python as a SystemError whose cause
+    is the interrupt: verify exits 130 with its note, not as an internal error."""
+    from analysis import verify as V
+
+    def wrapped(arc, **kw):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as intr:
+            raise SystemError("<built-in function> returned a result with an exception set") from intr
+
+    monkeypatch.setattr(V, "verify_arc", wrapped)
+    out = tmp_path / "v"
+    assert main(["verify", "ex1-setc-a1", "--engine", "exact", "--horizon", "2", "--out", str(out)]) == 130
+    doc = json.loads((out / "verify.json").read_text())
+    assert doc["termination"]["cause"] == "interrupted" and doc["exit_code"] == 130

@@ -177,13 +177,13 @@ def simulate_exact(
     steps = 0  # since the last progress call (STEPS_PER_BATCH, as the compiled loop)
     try:
         while True:
-            steps += 1
             if steps >= STEPS_PER_BATCH:  # however few the jumps, back to the callback
                 steps = 0
                 stop = report_progress(progress, t, len(ev_t))
                 if stop is not None:
                     cause, message = stop
                     break
+            steps += 1
             t_sw = switches[k_sw] if k_sw < len(switches) else T
             queue.drop_stale_head(version)
             if len(queue) > compact_at:
