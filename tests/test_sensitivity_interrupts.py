@@ -198,7 +198,7 @@ def test_a_signal_to_the_process_keeps_what_finished(tmp_path, sig, extra):
         proc.kill()
     assert time.monotonic() - t0 < 30, "the ensemble ran on after the signal"  # 200 members take minutes
     assert proc.returncode == 128 + sig, stderr
-    assert "Traceback" not in stderr
+    assert "Traceback" not in stderr, stderr
     doc = json.loads((out / "sensitivity.json").read_text())
     t = doc["termination"]
     assert t["cause"] == "interrupted" and t["signal"] == signal.Signals(sig).name and t["partial"] is True
