@@ -35,6 +35,14 @@ def _run(argv, capsys):
     return rc, cap.out, cap.err
 
 
+def raise_interrupt_wrapped_by_compiled_code(*a, **k):
+    """What a signal handler's exception looks like when numba code returns under it."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+
+
 def _strict(path):
     def bad(token):
         raise AssertionError(f"non-standard JSON constant {token}")
@@ -432,14 +440,7 @@ def test_a_signal_inside_compiled_code_counts_as_an_interrupt(tmp_path, capsys, 
     """A handler's exception raised while numba code returns reaches Python as a
     SystemError caused by it: still an interrupt (exit 130), not an internal error."""
     sim = sys.modules["hybrid_oc.simulate"]  # the module (the package exports the function)
-
-    def wrapped(*a, **k):
-        try:
-            raise KeyboardInterrupt
-        except KeyboardInterrupt as exc:
-            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
-
-    monkeypatch.setattr(sim, "simulate", wrapped)
+    monkeypatch.setattr(sim, "simulate", raise_interrupt_wrapped_by_compiled_code)
     out = tmp_path / "o"
     rc, _, err = _run(["run", "ex1-setc-a1", "--horizon", "1", "--out", str(out)], capsys)
     doc = _strict(out / "result.json")

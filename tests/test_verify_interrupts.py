@@ -119,14 +119,9 @@ def test_an_interrupt_wrapped_by_compiled_code_is_an_interrupt(tmp_path, monkeyp
     """A signal handled while numba code runs reaches Python as a SystemError whose cause
     is the interrupt: verify exits 130 with its note, not as an internal error."""
     from analysis import verify as V
+    from tests.test_review_fixes_cli import raise_interrupt_wrapped_by_compiled_code
 
-    def wrapped(arc, **kw):
-        try:
-            raise KeyboardInterrupt
-        except KeyboardInterrupt as intr:
-            raise SystemError("<built-in function> returned a result with an exception set") from intr
-
-    monkeypatch.setattr(V, "verify_arc", wrapped)
+    monkeypatch.setattr(V, "verify_arc", raise_interrupt_wrapped_by_compiled_code)
     out = tmp_path / "v"
     assert main(["verify", "ex1-setc-a1", "--engine", "exact", "--horizon", "2", "--out", str(out)]) == 130
     doc = json.loads((out / "verify.json").read_text())
