@@ -644,15 +644,8 @@ class _LogEvaluator(_Stateless):
         if rows.size == 0 or rows.max() >= n:  # edge states: through evaluate
             return _pairs_by_chunks(self.evaluate, t, rows)
         _check_span(t, 0.0, tr.horizon, slack=1e-9)
-        _, time, rec, offsets = tr.node_log.arrays()
-        k = np.empty(t.size, np.int64)
-        order = np.argsort(rows, kind="stable")
-        items, first = np.unique(rows[order], return_index=True)
-        last = np.append(first[1:], order.size)
-        for i, a, b in zip(items.tolist(), first.tolist(), last.tolist(), strict=True):
-            sel = order[a:b]
-            lo, hi = offsets[i], offsets[i + 1]
-            k[sel] = lo + np.maximum(np.searchsorted(time[lo:hi], t[sel], side="right") - 1, 0)
+        _, time, rec, _ = tr.node_log.arrays()
+        k = tr.node_log.lookup_pairs(t, rows)
         out = np.empty(t.size)
         block = max(1, 2_000_000 // max(self.u_basis.nb, 1))
         for lo in range(0, t.size, block):

@@ -104,3 +104,6 @@ def test_compiled_lookup_at_sorted_times_is_the_per_item_search(seed):
     # unsorted times take the per-item search, with the same answer per time
     perm = rng.permutation(q.size)
     np.testing.assert_array_equal(log.lookup(q[perm], items), got[perm])
+    # one (time, item) pair at a time, in any order
+    pk, pj = rng.integers(0, q.size, 500), rng.integers(0, items.size, 500)
+    np.testing.assert_array_equal(log.lookup_pairs(q[pk], items[pj]), got[pk, pj])

@@ -111,6 +111,16 @@ class AnchorLog:
             out[:, q] = lo + np.maximum(k, 0)
         return out
 
+    def lookup_pairs(self, t: np.ndarray, items: np.ndarray) -> np.ndarray:
+        """Record index in force at ``t[p]`` for item ``items[p]``: shape (len(t),)."""
+        from hybrid_oc.closedform.log_kernels import lookup_pairs  # numba: imported on use
+
+        _, time, _, offsets = self.arrays()
+        out = np.empty(np.size(t), dtype=np.int64)
+        lookup_pairs(time, offsets, np.ascontiguousarray(items, dtype=np.int64),
+                     np.ascontiguousarray(t, dtype=float), out)  # fmt: skip
+        return out
+
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
         item, time, rows, _ = self.arrays()
         return {f"{prefix}_item": item, f"{prefix}_time": time, f"{prefix}_rows": rows}

@@ -25,7 +25,21 @@ from numba import njit
 
 from hybrid_oc.expoly import Basis
 
-__all__ = ["log_square_peak", "lookup_sorted", "rate_groups"]
+__all__ = ["log_square_peak", "lookup_pairs", "lookup_sorted", "rate_groups"]
+
+
+@njit(cache=True, inline="always")
+def _in_force(time, a, hi, tk):  # pragma: no cover - compiled
+    """The last index in ``[a - 1, hi)`` whose ``time`` is at or before ``tk`` (``a - 1``
+    when none of ``[a, hi)`` is): binary search, right side of equal times."""
+    b = hi
+    while a < b:
+        mid = (a + b) >> 1
+        if time[mid] <= tk:
+            a = mid + 1
+        else:
+            b = mid
+    return a - 1
 
 
 @njit(cache=True)
@@ -37,19 +51,19 @@ def lookup_sorted(time, offsets, items, t, out):  # pragma: no cover - compiled
     :class:`~hybrid_oc.closedform.history.AnchorLog`'s sorted arrays."""
     for j in range(items.size):
         i = items[j]
-        lo, hi = offsets[i], offsets[i + 1]
-        r = lo
+        r = offsets[i]
         for k in range(t.size):
-            # the last record in [r, hi) anchored at or before t[k] (right side of equal times)
-            a, b = r + 1, hi
-            while a < b:
-                mid = (a + b) >> 1
-                if time[mid] <= t[k]:
-                    a = mid + 1
-                else:
-                    b = mid
-            r = a - 1
+            r = _in_force(time, r + 1, offsets[i + 1], t[k])
             out[k, j] = r
+
+
+@njit(cache=True)
+def lookup_pairs(time, offsets, items, t, out):  # pragma: no cover - compiled
+    """``out[p]``: the record of item ``items[p]`` in force at ``t[p]`` (any order), one
+    binary search per pair (:func:`lookup_sorted` for one item at many times)."""
+    for q in range(t.size):
+        i = items[q]
+        out[q] = _in_force(time, offsets[i] + 1, offsets[i + 1], t[q])
 
 
 def rate_groups(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
